@@ -12,6 +12,8 @@ pub mod digest;
 pub mod fluid;
 pub mod math;
 pub mod nodes;
+pub mod record;
+pub mod replay;
 pub mod report;
 pub mod rng;
 pub mod scenario;

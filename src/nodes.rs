@@ -43,26 +43,15 @@ pub enum NodeError {
     /// The DEM aborted the run.
     #[error("the DEM node aborted the run at step {0}")]
     Aborted(u64),
+    /// Recording.
+    #[error(transparent)]
+    Record(#[from] crate::record::RecordError),
     /// Stopped on request (Ctrl-C or SIGTERM).
     #[error("stopped on request after step {0}")]
     Interrupted(u64),
 }
 
-/// `builtin_interfaces/msg/Time`.
-#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
-pub struct RosTime {
-    /// Seconds.
-    pub sec: i32,
-    /// Nanoseconds.
-    pub nanosec: u32,
-}
-
-/// `rosgraph_msgs/msg/Clock`: the simulated time, for ROS tools with `use_sim_time`.
-#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
-pub struct RosClock {
-    /// Simulated time.
-    pub clock: RosTime,
-}
+pub use crate::cosim::messages::{RosClock, RosTime};
 
 /// FNV-1a digest of a scenario as both nodes load it.
 pub fn scenario_digest(s: &Scenario) -> u64 {
@@ -416,4 +405,103 @@ pub fn run_fluid_node(
         clipped_cells: fluid.clipped,
         compute_s,
     })
+}
+
+/// How the recorder node records.
+#[derive(Debug, Clone)]
+pub struct RecorderOptions {
+    /// The MCAP file.
+    pub path: std::path::PathBuf,
+    /// Per-topic decimation.
+    pub decimation: crate::record::Decimation,
+    /// Stop (and finish the file) after this many seconds without any message once the run has
+    /// started; `None`: wait until the run ends or a signal.
+    pub idle_timeout: Option<f64>,
+}
+
+/// Runs the recorder node: announces itself (so a DEM started with `wait_for_recorder` waits for
+/// it), records every topic of the run into the MCAP file, and finishes the file when the run ends
+/// (the `Finish` message, then half a second of quiet), on `stop()` (Ctrl-C, SIGTERM) or after the
+/// idle time-out. Every message it keeps is also handed to `live` (e.g. a Rerun view).
+pub fn run_recorder_node(
+    s: &Scenario,
+    config: TransportConfig,
+    opts: &RecorderOptions,
+    live: &mut dyn FnMut(&crate::record::Recorded),
+    stop: &dyn Fn() -> bool,
+) -> Result<crate::record::RecordingSummary, NodeError> {
+    use crate::record::{now_ns, McapRecorder, Recorded};
+    let mut rec = McapRecorder::create(&opts.path, s, &config.namespace, opts.decimation)?;
+    let mut link = crate::transport::RecorderLink::new(config.clone())?;
+    let hello = Hello {
+        version: CONTRACT_VERSION,
+        role: "recorder".into(),
+        scenario: s.name.clone(),
+        scenario_digest: scenario_digest(s),
+        grains: 0,
+        interval: s.coupling.interval,
+    };
+    tracing::info!(file = %opts.path.display(), namespace = %config.namespace, "recording");
+    let mut started = false;
+    let mut finished_at: Option<Instant> = None;
+    let mut last_message = Instant::now();
+    let mut last_hello = Instant::now() - Duration::from_secs(1);
+    let mut failure: Option<NodeError> = None;
+    loop {
+        if stop() {
+            tracing::info!("stopped on request; finishing the recording");
+            break;
+        }
+        if !started && last_hello.elapsed() >= Duration::from_millis(100) {
+            publish(&link.hello_out, "hello", hello.clone())?;
+            last_hello = Instant::now();
+        }
+        let got = link.drain(Duration::from_millis(20), &mut |m, sent| {
+            if failure.is_some() {
+                return;
+            }
+            if let Recorded::Hello(h) = &m {
+                if h.role == "recorder" {
+                    return;
+                }
+                if let Err(e) = crate::transport::check_peer(h, &hello) {
+                    failure = Some(e.into());
+                    return;
+                }
+            }
+            if matches!(m, Recorded::GrainStates(_)) {
+                started = true;
+            }
+            if matches!(m, Recorded::Finish(_)) {
+                finished_at = Some(Instant::now());
+            }
+            let t = now_ns();
+            match rec.record(&m, t, sent.unwrap_or(t)) {
+                Ok(true) => live(&m),
+                Ok(false) => {}
+                Err(e) => failure = Some(e.into()),
+            }
+        });
+        if let Some(e) = failure.take() {
+            // Finish what can be finished, then report the cause.
+            if let Err(fe) = rec.finish() {
+                tracing::warn!("{fe}");
+            }
+            return Err(e);
+        }
+        if got > 0 {
+            last_message = Instant::now();
+        }
+        if finished_at.is_some() && last_message.elapsed() > Duration::from_millis(500) {
+            break;
+        }
+        if let Some(idle) = opts.idle_timeout {
+            if started && last_message.elapsed().as_secs_f64() > idle {
+                tracing::warn!("no message for {idle} s; finishing the recording");
+                break;
+            }
+        }
+    }
+    let (summary, _) = rec.finish()?;
+    Ok(summary)
 }

@@ -16,6 +16,7 @@
 //!   step arrive, and the fluid answers a repeated step with the samples it already computed; the
 //!   protocol ignores the duplicates, so nothing is applied twice.
 
+pub use crate::cosim::messages::Hello;
 use crate::cosim::messages::{Finish, FinishReason, FluidSampleSet, GrainStates, CONTRACT_VERSION};
 use ros2_client::{
     qos::{Durability, History, WhenFull},
@@ -112,6 +113,9 @@ pub struct TransportConfig {
     pub start_timeout: f64,
     /// The fluid publishes its field every this many coupling steps (0: never).
     pub field_every: u64,
+    /// The DEM waits for a recorder's `Hello` (role `recorder`) before step 0, so that the
+    /// recording starts at the first step.
+    pub wait_for_recorder: bool,
 }
 
 impl TransportConfig {
@@ -166,25 +170,9 @@ impl TransportConfig {
             step_timeout: 5.0,
             start_timeout: 60.0,
             field_every: 20,
+            wait_for_recorder: false,
         })
     }
-}
-
-/// The handshake message (`dumpsim_msgs/msg/Hello`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Hello {
-    /// Contract version.
-    pub version: u32,
-    /// "dem", "fluid", or "fluid-done" (the fluid's acknowledgement of the final message).
-    pub role: String,
-    /// Scenario name.
-    pub scenario: String,
-    /// FNV-1a digest of the scenario both sides run.
-    pub scenario_digest: u64,
-    /// Grains (from the DEM).
-    pub grains: u32,
-    /// Coupling interval (s).
-    pub interval: f64,
 }
 
 /// The wire form of [`Finish`] (`dumpsim_msgs/msg/Finish`).
@@ -213,6 +201,25 @@ impl From<Finish> for FinishWire {
             time: f.time,
             reason,
         }
+    }
+}
+
+impl TryFrom<FinishWire> for Finish {
+    type Error = u8;
+    /// Fails with the unknown reason code.
+    fn try_from(f: FinishWire) -> Result<Self, u8> {
+        let reason = match f.reason {
+            0 => FinishReason::Rest,
+            1 => FinishReason::EndTime,
+            2 => FinishReason::Aborted,
+            r => return Err(r),
+        };
+        Ok(Finish {
+            version: f.version,
+            step: f.step,
+            time: f.time,
+            reason,
+        })
     }
 }
 
@@ -433,38 +440,187 @@ pub fn handshake(
     config: &TransportConfig,
 ) -> Result<Hello, TransportError> {
     let start = Instant::now();
+    let mut need_recorder = config.wait_for_recorder && want == "fluid";
+    let mut partner: Option<Hello> = None;
     loop {
         publish(out, "hello", ours.clone())?;
         let until = Instant::now() + Duration::from_millis(100);
         while let Some(h) = inbox.take_until(until) {
+            if h.role == "recorder" && need_recorder {
+                check_peer(&h, ours)?;
+                tracing::info!("recorder matched");
+                need_recorder = false;
+            }
             if h.role != want {
                 continue;
             }
-            if h.version != CONTRACT_VERSION {
-                return Err(TransportError::Version {
-                    role: h.role,
-                    got: h.version,
-                });
-            }
-            if h.scenario_digest != ours.scenario_digest {
-                return Err(TransportError::Scenario {
-                    role: h.role,
-                    theirs: h.scenario,
-                    their_digest: h.scenario_digest,
-                    ours: ours.scenario.clone(),
-                    our_digest: ours.scenario_digest,
-                });
-            }
-            return Ok(h);
+            check_peer(&h, ours)?;
+            partner = Some(h);
+        }
+        if let Some(p) = partner.as_ref().filter(|_| !need_recorder) {
+            return Ok(p.clone());
         }
         if start.elapsed().as_secs_f64() > config.start_timeout {
+            let peer = if partner.is_some() {
+                "recorder"
+            } else if want == "dem" {
+                "DEM"
+            } else {
+                "fluid"
+            };
             return Err(TransportError::PeerSilent {
-                peer: if want == "dem" { "DEM" } else { "fluid" },
+                peer,
                 waited: start.elapsed().as_secs_f64(),
                 last_step: "none (no handshake)".into(),
                 domain: config.domain,
                 namespace: config.namespace.clone(),
             });
         }
+    }
+}
+
+/// Refuses a peer of another contract version or scenario.
+pub fn check_peer(h: &Hello, ours: &Hello) -> Result<(), TransportError> {
+    if h.version != CONTRACT_VERSION {
+        return Err(TransportError::Version {
+            role: h.role.clone(),
+            got: h.version,
+        });
+    }
+    if h.scenario_digest != ours.scenario_digest {
+        return Err(TransportError::Scenario {
+            role: h.role.clone(),
+            theirs: h.scenario.clone(),
+            their_digest: h.scenario_digest,
+            ours: ours.scenario.clone(),
+            our_digest: ours.scenario_digest,
+        });
+    }
+    Ok(())
+}
+
+/// Every topic of a run as the recorder sees them: all subscribed, nothing published but its own
+/// `Hello` (role `recorder`), with one readiness poll over all of them.
+pub struct RecorderLink {
+    /// `<ns>/hello` out.
+    pub hello_out: Publisher<Hello>,
+    hello: Subscription<Hello>,
+    states: Subscription<GrainStates>,
+    samples: Subscription<FluidSampleSet>,
+    field: Subscription<crate::cosim::messages::FluidField>,
+    finish: Subscription<FinishWire>,
+    clock: Subscription<crate::cosim::messages::RosClock>,
+    poll: Option<(rustdds::mio1::Poll, rustdds::mio1::Events)>,
+    /// Endpoint (declared last: readers and writers drop before their participant).
+    pub endpoint: Endpoint,
+}
+
+fn source_ns(info: &ros2_client::MessageInfo) -> Option<u64> {
+    info.source_timestamp()
+        .map(|t| t.to_nanos())
+        .filter(|&n| n > 0)
+        .map(|n| n as u64)
+}
+
+impl RecorderLink {
+    /// Creates the recorder's subscriptions (reliable keep-last 32 like the writers; `/clock`
+    /// best-effort like its writer).
+    pub fn new(config: TransportConfig) -> Result<Self, TransportError> {
+        use rustdds::mio1::{Events, Interest, Poll, Token};
+        let mut e = Endpoint::new(config, "dumpsim_recorder")?;
+        let n = Name::new("/", "clock").map_err(setup)?;
+        let q = QosProfile::publisher_default()
+            .reliability_best_effort()
+            .history(History::KeepLast { depth: 32 });
+        let ct = e
+            .node
+            .create_topic(&n, MessageTypeName::new("rosgraph_msgs", "Clock"), &q)
+            .map_err(setup)?;
+        let clock = e.node.create_subscription(&ct, Some(q)).map_err(setup)?;
+        let mut link = Self {
+            hello_out: e.publisher("hello", "Hello")?,
+            hello: e.subscription("hello", "Hello")?,
+            states: e.subscription("grain_states", "GrainStates")?,
+            samples: e.subscription("fluid_samples", "FluidSamples")?,
+            field: e.subscription("fluid_field", "FluidField")?,
+            finish: e.subscription("finish", "Finish")?,
+            clock,
+            poll: None,
+            endpoint: e,
+        };
+        link.poll = Poll::new().ok().and_then(|p| {
+            let r = p.registry();
+            r.register(&mut link.hello, Token(0), Interest::READABLE)
+                .ok()?;
+            r.register(&mut link.states, Token(1), Interest::READABLE)
+                .ok()?;
+            r.register(&mut link.samples, Token(2), Interest::READABLE)
+                .ok()?;
+            r.register(&mut link.field, Token(3), Interest::READABLE)
+                .ok()?;
+            r.register(&mut link.finish, Token(4), Interest::READABLE)
+                .ok()?;
+            r.register(&mut link.clock, Token(5), Interest::READABLE)
+                .ok()?;
+            Some((p, Events::with_capacity(16)))
+        });
+        Ok(link)
+    }
+
+    /// Hands every waiting message to `f` with its send time (ns, if the writer stamped it);
+    /// waits up to `timeout` when none is waiting. Returns how many were handed over.
+    pub fn drain(
+        &mut self,
+        timeout: Duration,
+        f: &mut dyn FnMut(crate::record::Recorded, Option<u64>),
+    ) -> usize {
+        use crate::record::Recorded;
+        let mut n = 0;
+        for round in 0..2 {
+            loop {
+                let before = n;
+                macro_rules! take {
+                    ($sub:expr, $wrap:expr) => {
+                        match $sub.take() {
+                            Ok(Some((m, info))) => {
+                                n += 1;
+                                if let Some(r) = $wrap(m) {
+                                    f(r, source_ns(&info));
+                                }
+                            }
+                            Ok(None) => {}
+                            Err(e) => {
+                                tracing::warn!("dropped a sample that could not be read: {e:?}")
+                            }
+                        }
+                    };
+                }
+                take!(self.hello, |m| Some(Recorded::Hello(m)));
+                take!(self.states, |m| Some(Recorded::GrainStates(m)));
+                take!(self.samples, |m| Some(Recorded::FluidSamples(m)));
+                take!(self.field, |m| Some(Recorded::FluidField(m)));
+                take!(self.finish, |m: FinishWire| match Finish::try_from(m) {
+                    Ok(f) => Some(Recorded::Finish(f)),
+                    Err(r) => {
+                        tracing::warn!("finish message with unknown reason {r} not recorded");
+                        None
+                    }
+                });
+                take!(self.clock, |m| Some(Recorded::Clock(m)));
+                if n == before {
+                    break;
+                }
+            }
+            if n > 0 || round == 1 {
+                break;
+            }
+            match self.poll.as_mut() {
+                Some((p, ev)) => {
+                    let _ = p.poll(ev, Some(timeout));
+                }
+                None => std::thread::sleep(timeout.min(Duration::from_millis(5))),
+            }
+        }
+        n
     }
 }

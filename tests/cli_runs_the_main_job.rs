@@ -45,7 +45,13 @@ fn run_writes_a_consistent_summary() {
     .unwrap();
     let out_dir = d.join("out");
     let out = dumpsim()
-        .args(["run", "--in-process", "--quiet", "--scenario"])
+        .args([
+            "run",
+            "--in-process",
+            "--quiet",
+            "--no-record",
+            "--scenario",
+        ])
         .arg(&f)
         .arg("--out")
         .arg(&out_dir)
@@ -77,7 +83,13 @@ fn bad_input_is_a_message_not_a_panic() {
     let f = d.join("bad.toml");
     std::fs::write(&f, "[grains]\ncount = -3\n").unwrap();
     let out = dumpsim()
-        .args(["run", "--in-process", "--quiet", "--scenario"])
+        .args([
+            "run",
+            "--in-process",
+            "--quiet",
+            "--no-record",
+            "--scenario",
+        ])
         .arg(&f)
         .output()
         .unwrap();

@@ -178,7 +178,7 @@ fn the_launcher_runs_both_nodes_and_writes_the_in_process_result() {
     let exe = env!("CARGO_BIN_EXE_dumpsim");
     let o = d.join("out");
     let out = in_namespace(&format!(
-        "export ROS_DOMAIN_ID=44; {exe} run --quiet --scenario {} --snapshots 0.1 --out {}",
+        "export ROS_DOMAIN_ID=44; {exe} run --quiet --no-record --scenario {} --snapshots 0.1 --out {}",
         f.display(),
         o.display()
     ));

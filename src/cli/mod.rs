@@ -3,6 +3,7 @@
 mod bench;
 mod fluid;
 mod node;
+mod record;
 pub mod run;
 mod signals;
 mod sweep;
@@ -33,6 +34,8 @@ enum Command {
         #[command(subcommand)]
         kind: node::NodeKind,
     },
+    /// Turn a recording (MCAP) into a Rerun view: a .rrd file, a spawned viewer, or a running one.
+    Replay(record::ReplayArgs),
     /// Print or check scenario files.
     Scenario {
         #[command(subcommand)]
@@ -86,6 +89,7 @@ pub fn main() -> ExitCode {
         Command::Sweep(args) => sweep::sweep(args),
         Command::Node { kind } => node::node(kind),
         Command::Bench { which } => bench::bench(which),
+        Command::Replay(args) => record::replay(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

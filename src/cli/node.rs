@@ -36,6 +36,26 @@ pub struct NodeArgs {
     /// Fluid: times after the release (s) at which to draw grains and flow arrows into --out.
     #[arg(long, value_delimiter = ',')]
     snapshots: Vec<f64>,
+    /// DEM: wait for a recorder node (`dumpsim node recorder`) before step 0, so that the recording
+    /// holds the whole run.
+    #[arg(long)]
+    wait_for_recorder: bool,
+}
+
+/// Options of the recorder node.
+#[derive(Debug, Args)]
+pub struct RecorderArgs {
+    #[command(flatten)]
+    node: NodeArgs,
+    /// The MCAP file to write; default `recordings/<scenario>-<UTC date and time>.mcap`.
+    #[arg(long)]
+    output: Option<PathBuf>,
+    #[command(flatten)]
+    record: crate::cli::record::RecordArgs,
+    /// Finish the file after this many seconds without a message once the run has started
+    /// (default: wait for the run's end, Ctrl-C or SIGTERM).
+    #[arg(long)]
+    idle_timeout: Option<f64>,
 }
 
 /// Which node.
@@ -45,6 +65,8 @@ pub enum NodeKind {
     Dem(NodeArgs),
     /// The MAC fluid: answers each step's grain states with fluid samples at the grains.
     Fluid(NodeArgs),
+    /// Records every topic of a run into an MCAP file (rosbag2 layout); Ctrl-C finishes the file.
+    Recorder(RecorderArgs),
 }
 
 fn config(a: &NodeArgs) -> anyhow::Result<TransportConfig> {
@@ -56,6 +78,7 @@ fn config(a: &NodeArgs) -> anyhow::Result<TransportConfig> {
     c.step_timeout = a.step_timeout;
     c.start_timeout = a.start_timeout;
     c.field_every = a.field_every;
+    c.wait_for_recorder = a.wait_for_recorder;
     Ok(c)
 }
 
@@ -135,6 +158,74 @@ pub fn node(kind: NodeKind) -> anyhow::Result<()> {
                 o.steps, o.fluid_steps, o.compute_s, o.fluid_digest
             );
             write(&a.out, "fluid.json", serde_json::to_string_pretty(&o)?)
+        }
+        NodeKind::Recorder(r) => {
+            let a = &r.node;
+            let s = load_scenario(a.scenario.as_ref(), None)?;
+            let c = config(a)?;
+            let path = r
+                .output
+                .clone()
+                .unwrap_or_else(|| crate::cli::record::default_recording(&s));
+            crate::cli::record::prepare(&path)?;
+            if let Some(t) = r.idle_timeout {
+                anyhow::ensure!(t > 0.0, "--idle-timeout must be positive");
+            }
+            let opts = dumpsim::nodes::RecorderOptions {
+                path: path.clone(),
+                decimation: dumpsim::record::Decimation::parse(&r.record.decimate)?,
+                idle_timeout: r.idle_timeout,
+            };
+            tracing::info!(domain = c.domain, namespace = %c.namespace, discovery = ?c.discovery, "recorder node");
+            crate::cli::signals::install();
+            let mut view = match &r.record.rerun {
+                Some(t) => {
+                    let mut v = dumpsim::replay::View::new(
+                        crate::cli::record::RerunTarget::parse(t)?.open(&s.name)?,
+                    );
+                    v.set_scenario(s.clone())?;
+                    Some(v)
+                }
+                None => None,
+            };
+            let mut live = |m: &dumpsim::record::Recorded| {
+                if let Some(v) = view.as_mut() {
+                    if let Err(e) = v.message(m) {
+                        tracing::warn!("live view: {e}; closing it");
+                        view = None;
+                    }
+                }
+            };
+            let summary = dumpsim::nodes::run_recorder_node(
+                &s,
+                c,
+                &opts,
+                &mut live,
+                &crate::cli::signals::stop_requested,
+            )?;
+            if let Some(v) = view.take() {
+                if let Err(e) = v.finish() {
+                    tracing::warn!("live view: {e}");
+                }
+            }
+            let total: u64 = summary.messages.values().sum();
+            println!(
+                "recorder node: {} messages ({:.1} MB of CDR) in {} ({:.1} MB), {} duplicates dropped, {} steps missed",
+                total,
+                summary.payload_bytes as f64 / 1e6,
+                path.display(),
+                summary.file_bytes as f64 / 1e6,
+                summary.duplicates,
+                summary.missed_steps
+            );
+            if summary.missed_steps > 0 {
+                tracing::warn!("{} steps of the run are missing from the recording (the recorder started late or fell behind)", summary.missed_steps);
+            }
+            write(
+                &a.out,
+                "recorder.json",
+                serde_json::to_string_pretty(&summary)?,
+            )
         }
     }
 }

@@ -46,6 +46,14 @@ pub struct RunArgs {
     /// time, and sharing a core keeps their caches warm: about 10 % faster here.)
     #[arg(long)]
     no_pin: bool,
+    /// Write no recording.
+    #[arg(long)]
+    no_record: bool,
+    /// The recording (MCAP) to write; default `recordings/<scenario>-<UTC date and time>.mcap`.
+    #[arg(long, conflicts_with = "no_record")]
+    record: Option<PathBuf>,
+    #[command(flatten)]
+    recording: crate::cli::record::RecordArgs,
 }
 
 /// Everything `summary.json` holds.
@@ -293,10 +301,24 @@ pub fn run(mut args: RunArgs) -> anyhow::Result<()> {
     tracing::info!(scenario = %scenario.name, out = %out.display(), mode = ?scenario.coupling.mode, "coupled barge dump, in process");
     let mut clock = Wall::start();
     let mut obs = Watch::new(bar(args.quiet), args.snapshots.clone(), out.clone());
-    let outcome = match run_coupled(&scenario, &mut obs, &mut clock) {
+    let rec_path = recording_path(&args, &scenario);
+    let mut recorder = crate::cli::record::InProcessRecorder::new(
+        &scenario,
+        rec_path.as_deref(),
+        &args.recording,
+        20,
+    )?;
+    let result = run_coupled(
+        &scenario,
+        &mut crate::cli::record::Both(&mut obs, &mut recorder),
+        &mut clock,
+    );
+    let recorded = recorder.finish();
+    let outcome = match result {
         Ok(o) => o,
         Err(CoupledError::Stopped { source, partial }) => {
             obs.bar.finish_and_clear();
+            report_recording(&recorded);
             let (_, path) = write_summary(
                 &scenario,
                 &partial,
@@ -324,7 +346,42 @@ pub fn run(mut args: RunArgs) -> anyhow::Result<()> {
     for f in &obs.snaps.written {
         println!("figure written to {}", f.display());
     }
-    Ok(())
+    report_recording(&recorded);
+    recorded.map(|_| ())
+}
+
+/// The recording file of a run, or `None` with `--no-record`.
+fn recording_path(args: &RunArgs, s: &Scenario) -> Option<PathBuf> {
+    (!args.no_record).then(|| {
+        args.record
+            .clone()
+            .unwrap_or_else(|| crate::cli::record::default_recording(s))
+    })
+}
+
+fn report_recording(r: &anyhow::Result<Option<dumpsim::record::RecordingSummary>>) {
+    match r {
+        Ok(Some(s)) => print_recording(s),
+        Ok(None) => {}
+        Err(e) => eprintln!("error: the recording failed: {e:#}"),
+    }
+}
+
+fn print_recording(s: &dumpsim::record::RecordingSummary) {
+    let total: u64 = s.messages.values().sum();
+    println!(
+        "recording written to {} ({:.1} MB, {} messages; replay it with `dumpsim replay {}`)",
+        s.path,
+        s.file_bytes as f64 / 1e6,
+        total,
+        s.path
+    );
+    if s.missed_steps > 0 {
+        eprintln!(
+            "warning: {} steps of the run are missing from the recording",
+            s.missed_steps
+        );
+    }
 }
 
 fn print_summary(s: &Summary) {
@@ -422,6 +479,32 @@ fn launch(args: &RunArgs, scenario: &Scenario, out: &std::path::Path) -> anyhow:
         let p = out.join(name);
         std::fs::File::create(&p).with_context(|| format!("cannot create {}", p.display()))
     };
+    let rec_path = recording_path(args, scenario);
+    anyhow::ensure!(
+        rec_path.is_some() || args.recording.rerun.is_none(),
+        "--rerun shows the run through the recorder node: drop --no-record"
+    );
+    let mut recorder = match &rec_path {
+        Some(p) => {
+            crate::cli::record::prepare(p)?;
+            let rlog = log("recorder.log")?;
+            let mut c = Command::new(&exe);
+            c.args(["node", "recorder"])
+                .args(&common)
+                .arg("--output")
+                .arg(p)
+                .stdout(rlog.try_clone()?)
+                .stderr(rlog);
+            if !args.recording.decimate.is_empty() {
+                c.arg("--decimate").arg(&args.recording.decimate);
+            }
+            if let Some(r) = &args.recording.rerun {
+                c.arg("--rerun").arg(r);
+            }
+            Some(c.spawn().context("cannot start the recorder node")?)
+        }
+        None => None,
+    };
     let snaps: Vec<String> = args.snapshots.iter().map(|t| t.to_string()).collect();
     let fluid_log = log("fluid.log")?;
     let mut fluid_cmd = Command::new(&exe);
@@ -439,12 +522,19 @@ fn launch(args: &RunArgs, scenario: &Scenario, out: &std::path::Path) -> anyhow:
     if let Some(cpu) = pin {
         crate::cli::signals::pin_to_cpu(&mut fluid_cmd, cpu);
     }
-    let mut fluid = fluid_cmd.spawn().context("cannot start the fluid node")?;
+    let mut fluid = match fluid_cmd.spawn() {
+        Ok(c) => c,
+        Err(e) => {
+            stop_child(&mut recorder);
+            return Err(anyhow::Error::new(e).context("cannot start the fluid node"));
+        }
+    };
     let dem_log = log("dem.log")?;
     let mut dem_cmd = Command::new(&exe);
     dem_cmd
         .args(["node", "dem", "--progress"])
         .args(&common)
+        .args(recorder.is_some().then_some("--wait-for-recorder"))
         .stdout(Stdio::piped())
         .stderr(dem_log);
     if let Some(cpu) = pin {
@@ -455,6 +545,7 @@ fn launch(args: &RunArgs, scenario: &Scenario, out: &std::path::Path) -> anyhow:
         Err(e) => {
             crate::cli::signals::terminate(fluid.id());
             let _ = fluid.wait();
+            stop_child(&mut recorder);
             return Err(anyhow::Error::new(e).context("cannot start the DEM node"));
         }
     };
@@ -500,10 +591,30 @@ fn launch(args: &RunArgs, scenario: &Scenario, out: &std::path::Path) -> anyhow:
             crate::cli::signals::terminate(dem.id());
             crate::cli::signals::terminate(fluid.id());
             let _ = (dem.wait(), fluid.wait());
+            stop_child(&mut recorder);
             pb.finish_and_clear();
             anyhow::bail!(
-                "interrupted: both nodes were told to stop; their logs are in {}",
-                out.display()
+                "interrupted: the nodes were told to stop; their logs are in {}{}",
+                out.display(),
+                rec_path.as_ref().map_or(String::new(), |p| format!(
+                    "; the recording up to the stop is in {}",
+                    p.display()
+                ))
+            );
+        }
+        if let Some(st) = recorder
+            .as_mut()
+            .and_then(|r| r.try_wait().ok().flatten())
+            .filter(|s| !s.success())
+        {
+            crate::cli::signals::terminate(dem.id());
+            crate::cli::signals::terminate(fluid.id());
+            let _ = (dem.wait(), fluid.wait());
+            pb.finish_and_clear();
+            anyhow::bail!(
+                "the recorder node failed ({st}), so the run was stopped; the end of {}:\n{}",
+                out.join("recorder.log").display(),
+                tail(&out.join("recorder.log"), 8)
             );
         }
         let (dem_id, fluid_id) = (dem.id(), fluid.id());
@@ -515,6 +626,7 @@ fn launch(args: &RunArgs, scenario: &Scenario, out: &std::path::Path) -> anyhow:
                 crate::cli::signals::terminate(other);
                 pb.finish_and_clear();
                 let _ = (dem.wait(), fluid.wait());
+                stop_child(&mut recorder);
                 anyhow::bail!(
                     "the {name} node failed ({st}); the end of {}:\n{}",
                     out.join(log).display(),
@@ -530,6 +642,7 @@ fn launch(args: &RunArgs, scenario: &Scenario, out: &std::path::Path) -> anyhow:
     pb.finish_and_clear();
     let _ = reader.join();
     let wall = clock.elapsed().as_secs_f64();
+    let recorded = finish_recorder(&mut recorder, out);
     let read = |name: &str| -> anyhow::Result<serde_json::Value> {
         let p = out.join(name);
         let t = std::fs::read_to_string(&p)
@@ -573,5 +686,50 @@ fn launch(args: &RunArgs, scenario: &Scenario, out: &std::path::Path) -> anyhow:
     for f in &figures {
         println!("figure written to {}", f.display());
     }
-    Ok(())
+    report_recording(&recorded);
+    recorded.map(|_| ())
+}
+
+/// Stops a child (SIGTERM: the recorder finishes its file) and waits for it.
+fn stop_child(c: &mut Option<std::process::Child>) {
+    if let Some(ch) = c.as_mut() {
+        crate::cli::signals::terminate(ch.id());
+        let _ = ch.wait();
+    }
+}
+
+/// Lets the recorder finish on its own (it stops half a second after the final message), then
+/// stops it; reads what it recorded.
+fn finish_recorder(
+    c: &mut Option<std::process::Child>,
+    out: &std::path::Path,
+) -> anyhow::Result<Option<dumpsim::record::RecordingSummary>> {
+    let Some(ch) = c.as_mut() else {
+        return Ok(None);
+    };
+    let until = Instant::now() + std::time::Duration::from_secs(10);
+    let status = loop {
+        if let Some(st) = ch.try_wait()? {
+            break st;
+        }
+        if Instant::now() > until {
+            tracing::warn!("the recorder did not stop by itself; telling it to finish");
+            crate::cli::signals::terminate(ch.id());
+            break ch.wait()?;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    };
+    let log = out.join("recorder.log");
+    anyhow::ensure!(
+        status.success(),
+        "the recorder node failed ({status}); the end of {}:\n{}",
+        log.display(),
+        tail(&log, 8)
+    );
+    let p = out.join("recorder.json");
+    let text = std::fs::read_to_string(&p)
+        .with_context(|| format!("the recorder wrote no {}", p.display()))?;
+    Ok(Some(
+        serde_json::from_str(&text).with_context(|| format!("cannot read {}", p.display()))?,
+    ))
 }

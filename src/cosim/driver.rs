@@ -242,6 +242,18 @@ pub trait Observer {
     fn interval(&mut self, _step: u64, _dem: &DemSide, _fluid: &FluidSide) {}
     /// Progress of the fill and the dump.
     fn progress(&mut self, _p: Progress) {}
+    /// The grain states of a step, as the DEM sends them.
+    fn states(&mut self, _m: &GrainStates) {}
+    /// The samples of a step, as the fluid answers them.
+    fn samples(&mut self, _m: &FluidSampleSet) {}
+    /// The fluid field is handed to [`Observer::field`] every this many steps (0: never).
+    fn field_every(&self) -> u64 {
+        0
+    }
+    /// The fluid field after the step it names.
+    fn field(&mut self, _m: &super::messages::FluidField) {}
+    /// The final message.
+    fn finished(&mut self, _m: &Finish) {}
 }
 
 /// Observes nothing.
@@ -300,7 +312,11 @@ pub fn run_released(
                 let cmds = std::mem::take(&mut pending);
                 for c in cmds {
                     match c {
-                        DemCommand::PublishStates(k) => to_fluid = Some(dem.states(k)),
+                        DemCommand::PublishStates(k) => {
+                            let st = dem.states(k);
+                            obs.states(&st);
+                            to_fluid = Some(st);
+                        }
                         DemCommand::Advance(_) => {
                             let samples = to_dem.take().expect("advance follows samples");
                             let t = clock.now();
@@ -353,7 +369,13 @@ pub fn run_released(
                                     split.fluid += t0 - t;
                                 }
                                 FluidCommand::PublishSamples(_) => {
-                                    to_dem = Some(fluid.sample(&states))
+                                    let smp = fluid.sample(&states);
+                                    obs.samples(&smp);
+                                    let every = obs.field_every();
+                                    if every > 0 && states.step % every == 0 {
+                                        obs.field(&fluid.field(states.step, states.time));
+                                    }
+                                    to_dem = Some(smp);
                                 }
                                 FluidCommand::Stop => {}
                             }
@@ -363,6 +385,7 @@ pub fn run_released(
             }
             if let Some(f) = finish {
                 fe.on_finish(f.version)?;
+                obs.finished(&f);
                 break;
             }
             let Some(samples) = to_dem.as_ref() else {

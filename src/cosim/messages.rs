@@ -86,6 +86,39 @@ pub struct FluidField {
     pub density: Vec<Real>,
 }
 
+/// The handshake message (`dumpsim_msgs/msg/Hello`).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Hello {
+    /// Contract version.
+    pub version: u32,
+    /// "dem", "fluid", or "fluid-done" (the fluid's acknowledgement of the final message).
+    pub role: String,
+    /// Scenario name.
+    pub scenario: String,
+    /// FNV-1a digest of the scenario both sides run.
+    pub scenario_digest: u64,
+    /// Grains (from the DEM).
+    pub grains: u32,
+    /// Coupling interval (s).
+    pub interval: f64,
+}
+
+/// `builtin_interfaces/msg/Time`.
+#[derive(Debug, Clone, Copy, serde::Serialize, serde::Deserialize, PartialEq)]
+pub struct RosTime {
+    /// Seconds.
+    pub sec: i32,
+    /// Nanoseconds.
+    pub nanosec: u32,
+}
+
+/// `rosgraph_msgs/msg/Clock`: the simulated time, for ROS tools with `use_sim_time`.
+#[derive(Debug, Clone, Copy, serde::Serialize, serde::Deserialize, PartialEq)]
+pub struct RosClock {
+    /// Simulated time.
+    pub clock: RosTime,
+}
+
 /// Why a run ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum FinishReason {

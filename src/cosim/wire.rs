@@ -10,7 +10,9 @@
 //! Every Rust mirror lists its fields ([`WireMessage::FIELDS`]); a test checks them against the
 //! `.msg` files name by name and type by type, since CDR is positional and a mismatch is silent.
 
-use super::messages::{Finish, FinishReason, FluidField, FluidSampleSet, GrainStates};
+use super::messages::{
+    Finish, FinishReason, FluidField, FluidSampleSet, GrainStates, Hello, RosClock, RosTime,
+};
 use crate::math::Real;
 
 /// CDR encapsulation header: CDR_LE, options 0.
@@ -76,6 +78,10 @@ impl CdrWriter {
     pub fn u32(&mut self, v: u32) {
         self.align(4);
         self.buf.extend_from_slice(&v.to_le_bytes());
+    }
+    /// `int32`.
+    pub fn i32(&mut self, v: i32) {
+        self.u32(v as u32);
     }
     /// `uint64`.
     pub fn u64(&mut self, v: u64) {
@@ -164,6 +170,10 @@ impl<'a> CdrReader<'a> {
     pub fn u32(&mut self, f: &'static str) -> Result<u32, WireError> {
         let b = self.take(f, 4, 4)?;
         Ok(u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+    }
+    /// `uint64`.
+    pub fn i32(&mut self, f: &'static str) -> Result<i32, WireError> {
+        Ok(self.u32(f)? as i32)
     }
     /// `uint64`.
     pub fn u64(&mut self, f: &'static str) -> Result<u64, WireError> {
@@ -413,6 +423,66 @@ impl WireMessage for Finish {
             time,
             reason,
         })
+    }
+}
+
+impl WireMessage for Hello {
+    const TYPE_NAME: &'static str = "dumpsim_msgs/msg/Hello";
+    const FIELDS: &'static [(&'static str, &'static str)] = &[
+        ("uint32", "version"),
+        ("string", "role"),
+        ("string", "scenario"),
+        ("uint64", "scenario_digest"),
+        ("uint32", "grains"),
+        ("float64", "interval"),
+    ];
+    fn to_cdr(&self) -> Vec<u8> {
+        let mut w = CdrWriter::new();
+        w.u32(self.version);
+        w.string(&self.role);
+        w.string(&self.scenario);
+        w.u64(self.scenario_digest);
+        w.u32(self.grains);
+        w.f64(self.interval);
+        w.finish()
+    }
+    fn from_cdr(bytes: &[u8]) -> Result<Self, WireError> {
+        let mut r = CdrReader::new(bytes)?;
+        let m = Hello {
+            version: r.u32("version")?,
+            role: r.string("role")?,
+            scenario: r.string("scenario")?,
+            scenario_digest: r.u64("scenario_digest")?,
+            grains: r.u32("grains")?,
+            interval: r.f64("interval")?,
+        };
+        r.end()?;
+        Ok(m)
+    }
+}
+
+impl WireMessage for RosClock {
+    const TYPE_NAME: &'static str = "rosgraph_msgs/msg/Clock";
+    // The nested `builtin_interfaces/Time clock` flattened: CDR lays out a nested struct's fields
+    // in place.
+    const FIELDS: &'static [(&'static str, &'static str)] =
+        &[("int32", "clock.sec"), ("uint32", "clock.nanosec")];
+    fn to_cdr(&self) -> Vec<u8> {
+        let mut w = CdrWriter::new();
+        w.i32(self.clock.sec);
+        w.u32(self.clock.nanosec);
+        w.finish()
+    }
+    fn from_cdr(bytes: &[u8]) -> Result<Self, WireError> {
+        let mut r = CdrReader::new(bytes)?;
+        let m = RosClock {
+            clock: RosTime {
+                sec: r.i32("clock.sec")?,
+                nanosec: r.u32("clock.nanosec")?,
+            },
+        };
+        r.end()?;
+        Ok(m)
     }
 }
 

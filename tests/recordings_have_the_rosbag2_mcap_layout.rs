@@ -1,0 +1,350 @@
+//! Contract: a recording is an MCAP file laid out as rosbag2 writes one — profile `ros2`, one
+//! `ros2msg` schema per type holding the `.msg` text (dependencies after 80 `=` and `MSG: pkg/Type`),
+//! `cdr` channels with `offered_qos_profiles`, CDR payloads with the encapsulation header, zstd
+//! chunks, the scenario attached, a `rosbag2` metadata record — and every message type comes back
+//! from it unchanged. Decimation keeps every N-th step and the last one; repeated steps are dropped
+//! and missing ones counted. The layout is read back with the `mcap` crate's own summary reader,
+//! not with our reader.
+
+use dumpsim::cosim::messages::{
+    Finish, FinishReason, FluidField, FluidSampleSet, GrainStates, Hello, RosClock, RosTime,
+};
+use dumpsim::record::{Decimation, Kind, McapRecorder, ReadItem, Recorded, RecordingReader};
+use dumpsim::scenario::Scenario;
+use std::io::Cursor;
+
+fn grains(step: u64, n: usize) -> GrainStates {
+    let f = |k: usize| {
+        (0..n)
+            .map(|i| (i * 7 + k) as f64 * 0.001 + step as f64)
+            .collect()
+    };
+    GrainStates {
+        version: 1,
+        step,
+        time: step as f64 * 0.005,
+        ids: (0..n as u32).collect(),
+        x: f(1),
+        z: f(2),
+        vx: f(3),
+        vz: f(4),
+        omega: f(5),
+        diameter: vec![0.003; n],
+        density: vec![2650.0; n],
+        fluid_fx: f(6),
+        fluid_fz: f(7),
+        contact_fz: f(8),
+    }
+}
+
+fn samples(step: u64, n: usize) -> FluidSampleSet {
+    FluidSampleSet {
+        version: 1,
+        step,
+        time: step as f64 * 0.005,
+        u: vec![0.01 * step as f64; n],
+        w: vec![-0.02; n],
+        density: vec![1000.5; n],
+    }
+}
+
+fn field(step: u64) -> FluidField {
+    let (nx, nz) = (4usize, 3usize);
+    FluidField {
+        version: 1,
+        step,
+        time: step as f64 * 0.005,
+        nx: nx as u32,
+        nz: nz as u32,
+        dx: 0.005,
+        dz: 0.005,
+        u: (0..(nx + 1) * nz).map(|i| i as f64).collect(),
+        w: (0..nx * (nz + 1)).map(|i| -(i as f64)).collect(),
+        pressure: vec![1.5; nx * nz],
+        density: vec![1001.0; nx * nz],
+    }
+}
+
+fn every_type() -> Vec<Recorded> {
+    vec![
+        Recorded::Hello(Hello {
+            version: 1,
+            role: "dem".into(),
+            scenario: "paper-10cm".into(),
+            scenario_digest: 0x0123_4567_89ab_cdef,
+            grains: 5,
+            interval: 0.005,
+        }),
+        Recorded::GrainStates(grains(0, 5)),
+        Recorded::FluidSamples(samples(0, 5)),
+        Recorded::FluidField(field(0)),
+        Recorded::Clock(RosClock {
+            clock: RosTime {
+                sec: 1,
+                nanosec: 250_000_000,
+            },
+        }),
+        Recorded::Finish(Finish {
+            version: 1,
+            step: 0,
+            time: 0.0,
+            reason: FinishReason::EndTime,
+        }),
+    ]
+}
+
+fn write(msgs: &[Recorded], d: Decimation) -> (Vec<u8>, dumpsim::record::RecordingSummary) {
+    let s = Scenario::default();
+    let mut rec =
+        McapRecorder::new(Cursor::new(Vec::new()), "test.mcap", &s, "/dumpsim", d).unwrap();
+    for (k, m) in msgs.iter().enumerate() {
+        rec.record(m, 1_000 + k as u64, 900 + k as u64).unwrap();
+    }
+    let (summary, cur) = rec.finish().unwrap();
+    (cur.into_inner(), summary)
+}
+
+fn read_all(bytes: &[u8]) -> (Vec<ReadItem>, RecordingReader<Cursor<&[u8]>>) {
+    let mut r = RecordingReader::new(Cursor::new(bytes), "test.mcap");
+    let mut items = vec![];
+    while let Some(i) = r.next_item().unwrap() {
+        items.push(i);
+    }
+    (items, r)
+}
+
+#[test]
+fn every_message_type_comes_back_unchanged() {
+    let msgs = every_type();
+    let (bytes, summary) = write(&msgs, Decimation::default());
+    let (items, r) = read_all(&bytes);
+    assert!(r.complete && r.truncated.is_none());
+    let back: Vec<Recorded> = items
+        .iter()
+        .filter_map(|i| match i {
+            ReadItem::Message { message, .. } => Some(message.clone()),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(back, msgs);
+    // Times as given, topics as named.
+    let times: Vec<(u64, u64, String)> = items
+        .iter()
+        .filter_map(|i| match i {
+            ReadItem::Message {
+                log_time,
+                publish_time,
+                topic,
+                ..
+            } => Some((*log_time, *publish_time, topic.clone())),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(times[1], (1001, 901, "/dumpsim/grain_states".to_string()));
+    assert_eq!(times[4].2, "/clock");
+    assert_eq!(summary.messages.values().sum::<u64>(), msgs.len() as u64);
+    // The scenario travels with the file.
+    let scen = items.iter().find_map(|i| match i {
+        ReadItem::Attachment { name, data } if name == "scenario.toml" => Some(data.clone()),
+        _ => None,
+    });
+    let s = Scenario::from_toml(std::str::from_utf8(&scen.unwrap()).unwrap(), "att").unwrap();
+    assert_eq!(s.to_toml(), Scenario::default().to_toml());
+}
+
+#[test]
+fn the_file_has_the_ros2_profile_schemas_channels_and_metadata() {
+    let (bytes, _) = write(&every_type(), Decimation::default());
+    // Read with the mcap crate's summary and message stream (not our reader).
+    let summary = mcap::Summary::read(&bytes)
+        .unwrap()
+        .expect("summary present");
+    assert_eq!(summary.channels.len(), 6);
+    for ch in summary.channels.values() {
+        let schema = ch.schema.as_ref().expect("every channel has a schema");
+        let kind = Kind::from_type_name(&schema.name).expect("known type");
+        assert_eq!(ch.message_encoding, "cdr");
+        assert_eq!(schema.encoding, "ros2msg");
+        assert!(schema.name.contains("/msg/"), "{}", schema.name);
+        let text = std::str::from_utf8(&schema.data).unwrap();
+        assert_eq!(text, kind.schema_text());
+        let qos = &ch.metadata["offered_qos_profiles"];
+        assert!(qos.contains("history: keep_last") && qos.contains("durability: volatile"));
+        match kind {
+            Kind::Clock => {
+                assert_eq!(ch.topic, "/clock");
+                assert!(qos.contains("reliability: best_effort"));
+                // Dependency appended the rosbag2 way.
+                let sep = format!("\n{}\nMSG: builtin_interfaces/Time\n", "=".repeat(80));
+                assert!(text.contains(&sep), "{text}");
+                assert!(text.starts_with("#") && text.contains("builtin_interfaces/Time clock"));
+            }
+            _ => {
+                assert!(ch.topic.starts_with("/dumpsim/"), "{}", ch.topic);
+                assert!(qos.contains("reliability: reliable") && qos.contains("depth: 32"));
+                let file = format!(
+                    "{}/msgs/msg/{}.msg",
+                    env!("CARGO_MANIFEST_DIR"),
+                    schema.name.rsplit('/').next().unwrap()
+                );
+                assert_eq!(text, std::fs::read_to_string(file).unwrap());
+            }
+        }
+    }
+    // Header profile, written right after the magic.
+    assert_eq!(&bytes[..8], mcap::MAGIC);
+    // The first record: opcode, u64 length, body.
+    let len = u64::from_le_bytes(bytes[9..17].try_into().unwrap()) as usize;
+    match mcap::parse_record(bytes[8], &bytes[17..17 + len]).unwrap() {
+        mcap::records::Record::Header(h) => assert_eq!(h.profile, "ros2"),
+        other => panic!("first record is not the header: {other:?}"),
+    }
+    // zstd chunks.
+    assert!(!summary.chunk_indexes.is_empty());
+    assert!(summary
+        .chunk_indexes
+        .iter()
+        .all(|c| c.compression == "zstd"));
+    // Every payload begins with the CDR little-endian encapsulation header.
+    let mut n = 0;
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        assert_eq!(&m.data[..4], &[0, 1, 0, 0]);
+        n += 1;
+    }
+    assert_eq!(n, 6);
+    // The rosbag2 metadata record with the bag information (version 9) and the dumpsim record.
+    let (items, _) = read_all(&bytes);
+    let meta: std::collections::BTreeMap<String, _> = items
+        .iter()
+        .filter_map(|i| match i {
+            ReadItem::Metadata { name, entries } => Some((name.clone(), entries.clone())),
+            _ => None,
+        })
+        .collect();
+    let bag = &meta["rosbag2"]["serialized_metadata"];
+    for needle in [
+        "version: 9",
+        "storage_identifier: mcap",
+        "message_count: 6",
+        "name: /dumpsim/grain_states",
+        "type: dumpsim_msgs/msg/GrainStates",
+        "serialization_format: cdr",
+    ] {
+        assert!(bag.contains(needle), "missing `{needle}` in\n{bag}");
+    }
+    assert_eq!(meta["dumpsim"]["scenario"], "paper-10cm");
+    assert_eq!(meta["dumpsim"]["contract_version"], "1");
+}
+
+#[test]
+fn decimation_keeps_every_nth_step_and_the_last() {
+    let mut msgs = vec![];
+    for k in 0..=10 {
+        msgs.push(Recorded::GrainStates(grains(k, 3)));
+        msgs.push(Recorded::FluidSamples(samples(k, 3)));
+    }
+    msgs.push(Recorded::Finish(Finish {
+        version: 1,
+        step: 10,
+        time: 0.05,
+        reason: FinishReason::Rest,
+    }));
+    let d = Decimation::parse("grain_states=3, fluid_samples=4").unwrap();
+    let (bytes, summary) = write(&msgs, d);
+    let (items, _) = read_all(&bytes);
+    let steps = |kind: Kind| -> Vec<u64> {
+        items
+            .iter()
+            .filter_map(|i| match i {
+                ReadItem::Message { message, .. } if message.kind() == kind => message.step(),
+                _ => None,
+            })
+            .collect()
+    };
+    assert_eq!(steps(Kind::GrainStates), vec![0, 3, 6, 9, 10]);
+    assert_eq!(steps(Kind::FluidSamples), vec![0, 4, 8, 10]);
+    // The final state comes before the final message.
+    let last_kind = items.iter().rev().find_map(|i| match i {
+        ReadItem::Message { message, .. } => Some(message.kind()),
+        _ => None,
+    });
+    assert_eq!(last_kind, Some(Kind::Finish));
+    assert_eq!(summary.received["/dumpsim/grain_states"], 11);
+    assert_eq!(summary.messages["/dumpsim/grain_states"], 5);
+    for bad in [
+        "grain_states",
+        "grain_states=0",
+        "pressure=2",
+        "fluid_field=x",
+    ] {
+        let e = Decimation::parse(bad).unwrap_err().to_string();
+        assert!(e.contains("TOPIC=N"), "{bad}: {e}");
+    }
+}
+
+#[test]
+fn repeated_steps_are_dropped_and_missing_steps_counted() {
+    let msgs = vec![
+        Recorded::GrainStates(grains(0, 2)),
+        Recorded::GrainStates(grains(0, 2)), // a re-send
+        Recorded::GrainStates(grains(1, 2)),
+        Recorded::GrainStates(grains(4, 2)), // 2 and 3 never arrived
+    ];
+    let (bytes, summary) = write(&msgs, Decimation::default());
+    assert_eq!(summary.duplicates, 1);
+    assert_eq!(summary.missed_steps, 2);
+    let (items, _) = read_all(&bytes);
+    let n = items
+        .iter()
+        .filter(|i| matches!(i, ReadItem::Message { .. }))
+        .count();
+    assert_eq!(n, 3);
+}
+
+/// A writer that accepts `room` bytes and then fails like a full disk.
+struct FullDisk {
+    inner: Cursor<Vec<u8>>,
+    room: usize,
+}
+
+impl std::io::Write for FullDisk {
+    fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+        if self.inner.get_ref().len() + b.len() > self.room {
+            return Err(std::io::Error::from_raw_os_error(28));
+        }
+        self.inner.write(b)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+impl std::io::Seek for FullDisk {
+    fn seek(&mut self, p: std::io::SeekFrom) -> std::io::Result<u64> {
+        self.inner.seek(p)
+    }
+}
+
+#[test]
+fn a_full_disk_is_an_error_naming_the_file() {
+    let s = Scenario::default();
+    let w = FullDisk {
+        inner: Cursor::new(Vec::new()),
+        room: 200_000,
+    };
+    let mut rec = McapRecorder::new(w, "/data/run.mcap", &s, "/dumpsim", Decimation::default())
+        .expect("the header fits");
+    let mut err = None;
+    for k in 0..400 {
+        if let Err(e) = rec.record(&Recorded::GrainStates(grains(k, 300)), k, k) {
+            err = Some(e);
+            break;
+        }
+    }
+    let e = err.expect("a 200 kB disk fills up").to_string();
+    assert!(
+        e.contains("/data/run.mcap") && e.contains("No space left on device"),
+        "{e}"
+    );
+}

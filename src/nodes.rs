@@ -414,6 +414,8 @@ pub struct RecorderOptions {
     pub path: std::path::PathBuf,
     /// Per-topic decimation.
     pub decimation: crate::record::Decimation,
+    /// The topics to record.
+    pub topics: Vec<crate::record::Kind>,
     /// Stop (and finish the file) after this many seconds without any message once the run has
     /// started; `None`: wait until the run ends or a signal.
     pub idle_timeout: Option<f64>,
@@ -431,7 +433,13 @@ pub fn run_recorder_node(
     stop: &dyn Fn() -> bool,
 ) -> Result<crate::record::RecordingSummary, NodeError> {
     use crate::record::{now_ns, McapRecorder, Recorded};
-    let mut rec = McapRecorder::create(&opts.path, s, &config.namespace, opts.decimation)?;
+    let mut rec = McapRecorder::create_selected(
+        &opts.path,
+        s,
+        &config.namespace,
+        opts.decimation,
+        &opts.topics,
+    )?;
     let mut link = crate::transport::RecorderLink::new(config.clone())?;
     let hello = Hello {
         version: CONTRACT_VERSION,

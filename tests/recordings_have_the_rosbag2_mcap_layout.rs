@@ -348,3 +348,40 @@ fn a_full_disk_is_an_error_naming_the_file() {
         "{e}"
     );
 }
+
+#[test]
+fn a_topic_selection_records_only_those_topics() {
+    let kinds = Kind::parse_list(&["grain_states".into(), "/finish".into()]).unwrap();
+    let s = Scenario::default();
+    let mut rec = McapRecorder::new_selected(
+        Cursor::new(Vec::new()),
+        "sel.mcap",
+        &s,
+        "/dumpsim",
+        Decimation::default(),
+        &kinds,
+    )
+    .unwrap();
+    for m in every_type() {
+        rec.record(&m, 1, 1).unwrap();
+    }
+    let bytes = rec.finish().unwrap().1.into_inner();
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    let mut topics: Vec<String> = summary.channels.values().map(|c| c.topic.clone()).collect();
+    topics.sort();
+    assert_eq!(topics, ["/dumpsim/finish", "/dumpsim/grain_states"]);
+    let (items, _) = read_all(&bytes);
+    let kinds: Vec<Kind> = items
+        .iter()
+        .filter_map(|i| match i {
+            ReadItem::Message { message, .. } => Some(message.kind()),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(kinds, [Kind::GrainStates, Kind::Finish]);
+    let e = Kind::parse_list(&["pressure".into()]).unwrap_err();
+    assert!(
+        e.contains("unknown topic `pressure`") && e.contains("fluid_field"),
+        "{e}"
+    );
+}

@@ -174,6 +174,8 @@ pub fn node(kind: NodeKind) -> anyhow::Result<()> {
             let opts = dumpsim::nodes::RecorderOptions {
                 path: path.clone(),
                 decimation: dumpsim::record::Decimation::parse(&r.record.decimate)?,
+                topics: dumpsim::record::Kind::parse_list(&r.record.topics)
+                    .map_err(anyhow::Error::msg)?,
                 idle_timeout: r.idle_timeout,
             };
             tracing::info!(domain = c.domain, namespace = %c.namespace, discovery = ?c.discovery, "recorder node");

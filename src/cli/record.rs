@@ -164,6 +164,10 @@ pub struct RecordArgs {
     /// always kept). Default: every message.
     #[arg(long, default_value = "")]
     pub decimate: String,
+    /// Record only these topics (names without the namespace, comma-separated: hello, grain_states,
+    /// fluid_samples, fluid_field, finish, clock). Default: all.
+    #[arg(long, value_delimiter = ',')]
+    pub topics: Vec<String>,
     /// Also show the run live in Rerun: `spawn` (default), a viewer URL, or a file ending in .rrd.
     #[arg(long, num_args = 0..=1, default_missing_value = "spawn")]
     pub rerun: Option<String>,
@@ -202,10 +206,13 @@ impl InProcessRecorder {
         field_every: u64,
     ) -> anyhow::Result<Self> {
         let decimation = Decimation::parse(&args.decimate)?;
+        let kinds = dumpsim::record::Kind::parse_list(&args.topics).map_err(anyhow::Error::msg)?;
         let rec = match path {
             Some(p) => {
                 prepare(p)?;
-                Some(McapRecorder::create(p, s, "/dumpsim", decimation)?)
+                Some(McapRecorder::create_selected(
+                    p, s, "/dumpsim", decimation, &kinds,
+                )?)
             }
             None => None,
         };

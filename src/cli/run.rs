@@ -498,6 +498,9 @@ fn launch(args: &RunArgs, scenario: &Scenario, out: &std::path::Path) -> anyhow:
             if !args.recording.decimate.is_empty() {
                 c.arg("--decimate").arg(&args.recording.decimate);
             }
+            if !args.recording.topics.is_empty() {
+                c.arg("--topics").arg(args.recording.topics.join(","));
+            }
             if let Some(r) = &args.recording.rerun {
                 c.arg("--rerun").arg(r);
             }

@@ -70,6 +70,40 @@ impl Kind {
         }
     }
 
+    /// The topic name without the namespace (`grain_states`, …, `clock`).
+    pub fn short_name(self) -> &'static str {
+        match self {
+            Kind::Hello => "hello",
+            Kind::GrainStates => "grain_states",
+            Kind::FluidSamples => "fluid_samples",
+            Kind::FluidField => "fluid_field",
+            Kind::Finish => "finish",
+            Kind::Clock => "clock",
+        }
+    }
+
+    /// Parses a comma-separated list of short topic names; empty means every topic.
+    pub fn parse_list(names: &[String]) -> Result<Vec<Kind>, String> {
+        if names.is_empty() {
+            return Ok(Kind::ALL.to_vec());
+        }
+        names
+            .iter()
+            .map(|n| {
+                let n = n.trim().trim_start_matches('/');
+                Kind::ALL
+                    .into_iter()
+                    .find(|k| k.short_name() == n)
+                    .ok_or_else(|| {
+                        format!(
+                            "unknown topic `{n}`: expected some of {}",
+                            Kind::ALL.map(|k| k.short_name()).join(", ")
+                        )
+                    })
+            })
+            .collect()
+    }
+
     /// ROS 2 type name `pkg/msg/Type`.
     pub fn type_name(self) -> &'static str {
         match self {

@@ -142,16 +142,28 @@ impl McapRecorder<std::fs::File> {
         namespace: &str,
         decimation: Decimation,
     ) -> Result<Self, RecordError> {
+        Self::create_selected(path, scenario, namespace, decimation, &Kind::ALL)
+    }
+
+    /// Same, recording only the topics of `kinds`.
+    pub fn create_selected(
+        path: &Path,
+        scenario: &Scenario,
+        namespace: &str,
+        decimation: Decimation,
+        kinds: &[Kind],
+    ) -> Result<Self, RecordError> {
         let f = std::fs::File::create(path).map_err(|e| RecordError::Create {
             path: path.to_path_buf(),
             source: e,
         })?;
-        Self::new(
+        Self::new_selected(
             f,
             &path.display().to_string(),
             scenario,
             namespace,
             decimation,
+            kinds,
         )
     }
 }
@@ -165,6 +177,18 @@ impl<W: Write + Seek> McapRecorder<W> {
         namespace: &str,
         decimation: Decimation,
     ) -> Result<Self, RecordError> {
+        Self::new_selected(w, label, scenario, namespace, decimation, &Kind::ALL)
+    }
+
+    /// Same, recording only the topics of `kinds` (the others get no channel and are ignored).
+    pub fn new_selected(
+        w: W,
+        label: &str,
+        scenario: &Scenario,
+        namespace: &str,
+        decimation: Decimation,
+        kinds: &[Kind],
+    ) -> Result<Self, RecordError> {
         let err = |e: mcap::McapError| write_error(label, e);
         let opts = mcap::WriteOptions::new()
             .profile("ros2")
@@ -175,7 +199,7 @@ impl<W: Write + Seek> McapRecorder<W> {
             .chunk_size(Some(1024 * 1024));
         let mut writer = mcap::Writer::with_options(w, opts).map_err(err)?;
         let mut topics = BTreeMap::new();
-        for kind in Kind::ALL {
+        for kind in Kind::ALL.into_iter().filter(|k| kinds.contains(k)) {
             let schema = writer
                 .add_schema(kind.type_name(), "ros2msg", kind.schema_text().as_bytes())
                 .map_err(err)?;
@@ -258,10 +282,9 @@ impl<W: Write + Seek> McapRecorder<W> {
             self.flush_held()?;
         }
         let every = self.decimation.every(kind);
-        let st = self
-            .topics
-            .get_mut(&kind)
-            .expect("every kind has a channel");
+        let Some(st) = self.topics.get_mut(&kind) else {
+            return Ok(false); // a topic not selected
+        };
         st.received += 1;
         if kind.is_stepped() {
             let step = m.step().unwrap_or(0);
@@ -354,8 +377,7 @@ impl<W: Write + Seek> McapRecorder<W> {
     /// summary and the underlying writer.
     pub fn finish(mut self) -> Result<(RecordingSummary, W), RecordError> {
         self.flush_held()?;
-        for kind in Kind::ALL {
-            let st = &self.topics[&kind];
+        for (&kind, st) in &self.topics {
             let topic = kind.topic(&self.namespace);
             self.summary.messages.insert(topic.clone(), st.written);
             self.summary.received.insert(topic, st.received);
@@ -400,8 +422,7 @@ impl<W: Write + Seek> McapRecorder<W> {
         y.push_str(&format!(
             "message_count: {total}\ntopics_with_message_count:\n"
         ));
-        for kind in Kind::ALL {
-            let st = &self.topics[&kind];
+        for (&kind, st) in &self.topics {
             y.push_str(&format!(
                 "  - topic_metadata:\n      name: {}\n      type: {}\n      serialization_format: cdr\n      offered_qos_profiles:\n",
                 kind.topic(&self.namespace),

@@ -1,0 +1,110 @@
+//! Contract: `dumpsim run --rerun TARGET` shows the run live — in one process and through the
+//! recorder node — with the same entities as a replay of its recording; here the target is an
+//! `.rrd` file, which Rerun's own CLI must accept (`rerun rrd verify`; CI=1 keeps its analytics off).
+//! The DDS run is inside its own `unshare --net` namespace with its own ROS_DOMAIN_ID.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+const SMALL: &str =
+    "name = \"live\"\n[grains]\ncount = 60\n[run]\nend_time = 0.2\n[fluid]\ncell_size = 0.01\n";
+
+fn dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("dumpsim-live-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn verified_entities(rrd: &Path) -> String {
+    assert!(rrd.exists(), "{} not written", rrd.display());
+    let v = Command::new("rerun")
+        .env("CI", "1")
+        .args(["rrd", "verify"])
+        .arg(rrd)
+        .output()
+        .expect("the rerun CLI (pip install rerun-sdk==0.36.3) is on PATH");
+    assert!(v.status.success(), "{}", String::from_utf8_lossy(&v.stderr));
+    let p = Command::new("rerun")
+        .env("CI", "1")
+        .args(["rrd", "print"])
+        .arg(rrd)
+        .output()
+        .unwrap();
+    String::from_utf8_lossy(&p.stdout).to_string()
+}
+
+#[test]
+fn an_in_process_run_can_be_watched_live() {
+    let d = dir("inproc");
+    std::fs::write(d.join("s.toml"), SMALL).unwrap();
+    let rrd = d.join("live.rrd");
+    let out = Command::new(env!("CARGO_BIN_EXE_dumpsim"))
+        .args([
+            "run",
+            "--in-process",
+            "--quiet",
+            "--no-snapshots",
+            "--scenario",
+        ])
+        .arg(d.join("s.toml"))
+        .arg("--out")
+        .arg(d.join("out"))
+        .arg("--record")
+        .arg(d.join("r.mcap"))
+        .arg("--rerun")
+        .arg(&rrd)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = verified_entities(&rrd);
+    for path in [
+        "/world/grains",
+        "/world/fluid/velocity",
+        "/plots/kinetic_energy",
+        "/deposit/profile",
+    ] {
+        assert!(text.contains(path), "{path} missing from the live view");
+    }
+}
+
+#[test]
+fn a_node_run_can_be_watched_live_through_the_recorder() {
+    let d = dir("nodes");
+    std::fs::write(d.join("s.toml"), SMALL).unwrap();
+    let rrd = d.join("live.rrd");
+    let exe = env!("CARGO_BIN_EXE_dumpsim");
+    let out = Command::new("unshare")
+        .args([
+            "--net",
+            "sh",
+            "-c",
+            &format!(
+                "ip link set lo up && export ROS_DOMAIN_ID=48; {exe} run --quiet --no-snapshots --scenario {} --out {} --record {} --rerun {}",
+                d.join("s.toml").display(),
+                d.join("out").display(),
+                d.join("r.mcap").display(),
+                rrd.display()
+            ),
+        ])
+        .output()
+        .expect("unshare runs (root, util-linux)");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = verified_entities(&rrd);
+    for path in [
+        "/world/grains",
+        "/world/fluid/solid_fraction",
+        "/plots/front_depth",
+        "/deposit/profile",
+    ] {
+        assert!(text.contains(path), "{path} missing from the live view");
+    }
+}

@@ -106,6 +106,28 @@ fn silent(peer: &'static str, waited: f64, last: Option<u64>, c: &TransportConfi
     })
 }
 
+/// What the DEM node sees of its fluid partner, for the conformance check
+/// (`dumpsim check-fluid-node`); every method has a do-nothing default.
+pub trait PartnerWatch {
+    /// The partner's handshake was accepted.
+    fn handshake(&mut self, _peer: &Hello) {}
+    /// A samples message arrived while the DEM waited for step `expected`; `verdict` is `Ok` for an
+    /// accepted answer or an ignored repeat, `Err` with the reason it was refused.
+    fn samples(
+        &mut self,
+        _expected: u64,
+        _m: &FluidSampleSet,
+        _verdict: &Result<(), ProtocolError>,
+    ) {
+    }
+    /// The partner acknowledged the final message.
+    fn acknowledged(&mut self) {}
+}
+
+/// Watches nothing.
+pub struct NoWatch;
+impl PartnerWatch for NoWatch {}
+
 /// Publishes `states` (and the DEM hello) until the samples of its step arrive; returns them.
 fn exchange_step(
     link: &mut DemLink,
@@ -114,6 +136,7 @@ fn exchange_step(
     states: &GrainStates,
     n: usize,
     stop: &dyn Fn() -> bool,
+    watch: &mut dyn PartnerWatch,
 ) -> Result<(FluidSampleSet, Vec<DemCommand>), NodeError> {
     let cfg = &link.endpoint.config;
     let start = Instant::now();
@@ -133,18 +156,36 @@ fn exchange_step(
         while let Some(m) = link.samples.take_until(until) {
             if de.is_finished() {
                 // The last states: their samples only acknowledge that the fluid reached the end.
-                if m.step == states.step {
+                let verdict = if m.step > states.step {
+                    Err(ProtocolError::OutOfOrder {
+                        what: "fluid samples",
+                        expected: states.step,
+                        got: m.step,
+                    })
+                } else {
+                    m.validate(n).map_err(|e| ProtocolError::Malformed {
+                        what: "fluid samples",
+                        source: e,
+                    })
+                };
+                watch.samples(states.step, &m, &verdict);
+                if m.step == states.step && verdict.is_ok() {
                     return Ok((m, vec![]));
                 }
                 continue;
             }
             match de.on_samples(m.step, || m.validate(n)) {
                 Ok(Outcome::Duplicate(k)) => {
+                    watch.samples(states.step, &m, &Ok(()));
                     tracing::debug!(step = k, "duplicate fluid samples ignored")
                 }
-                Ok(Outcome::Run(cmds)) => return Ok((m, cmds)),
+                Ok(Outcome::Run(cmds)) => {
+                    watch.samples(states.step, &m, &Ok(()));
+                    return Ok((m, cmds));
+                }
                 Err(e @ (ProtocolError::Malformed { .. } | ProtocolError::OutOfOrder { .. })) => {
-                    tracing::warn!("refused fluid samples: {e}")
+                    tracing::warn!("refused fluid samples: {e}");
+                    watch.samples(states.step, &m, &Err(e));
                 }
                 Err(e) => return Err(e.into()),
             }
@@ -168,6 +209,17 @@ pub fn run_dem_node(
     progress: &mut dyn FnMut(f64, f64),
     stop: &dyn Fn() -> bool,
 ) -> Result<DemNodeOutcome, NodeError> {
+    run_dem_node_watched(s, config, progress, stop, &mut NoWatch)
+}
+
+/// [`run_dem_node`], reporting what the fluid partner does to `watch`.
+pub fn run_dem_node_watched(
+    s: &Scenario,
+    config: TransportConfig,
+    progress: &mut dyn FnMut(f64, f64),
+    stop: &dyn Fn() -> bool,
+    watch: &mut dyn PartnerWatch,
+) -> Result<DemNodeOutcome, NodeError> {
     let mut dump = BargeDump::new(s)?;
     let fill = dump.fill(&mut |_| {})?;
     dump.release();
@@ -182,13 +234,14 @@ pub fn run_dem_node(
         grains: n as u32,
         interval: s.coupling.interval,
     };
-    handshake(
+    let peer = handshake(
         &link.hello_out,
         &mut link.hello_in,
         &hello,
         "fluid",
         &config,
     )?;
+    watch.handshake(&peer);
     tracing::info!(domain = config.domain, namespace = %config.namespace, "fluid node matched");
     let mut de = DemEndpoint::new();
     let mut pending = de.begin();
@@ -204,7 +257,7 @@ pub fn run_dem_node(
                     last = k;
                     let t = Instant::now();
                     let (samples, next) =
-                        exchange_step(&mut link, &mut de, &hello, &states, n, stop)?;
+                        exchange_step(&mut link, &mut de, &hello, &states, n, stop, watch)?;
                     wait_s += t.elapsed().as_secs_f64();
                     if de.is_finished() {
                         break 'run;
@@ -265,6 +318,7 @@ pub fn run_dem_node(
         let until = Instant::now() + Duration::from_millis(100);
         while let Some(h) = link.hello_in.take_until(until) {
             if h.role == "fluid-done" {
+                watch.acknowledged();
                 break 'ack;
             }
         }
@@ -291,10 +345,11 @@ pub fn run_dem_node(
 pub fn run_fluid_node(
     s: &Scenario,
     config: TransportConfig,
+    model: crate::cosim::fluid_side::FluidModel,
     observe: &mut dyn FnMut(&GrainStates, &FluidSide),
     stop: &dyn Fn() -> bool,
 ) -> Result<FluidNodeOutcome, NodeError> {
-    let mut fluid = FluidSide::from_scenario(s).map_err(CoupledError::from)?;
+    let mut fluid = FluidSide::with_model(s, model).map_err(CoupledError::from)?;
     let mut link = FluidLink::new(config.clone())?;
     let hello = Hello {
         version: CONTRACT_VERSION,

@@ -1,6 +1,7 @@
 //! Subcommands of `dumpsim`.
 
 mod bench;
+mod check;
 mod fluid;
 mod node;
 mod record;
@@ -36,6 +37,8 @@ enum Command {
     },
     /// Turn a recording (MCAP) into a Rerun view: a .rrd file, a spawned viewer, or a running one.
     Replay(record::ReplayArgs),
+    /// Check that a fluid node (ours or anyone's, started by a command) follows the contract.
+    CheckFluidNode(check::CheckArgs),
     /// Print or check scenario files.
     Scenario {
         #[command(subcommand)]
@@ -90,6 +93,7 @@ pub fn main() -> ExitCode {
         Command::Node { kind } => node::node(kind),
         Command::Bench { which } => bench::bench(which),
         Command::Replay(args) => record::replay(args),
+        Command::CheckFluidNode(args) => check::check(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

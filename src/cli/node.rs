@@ -36,6 +36,10 @@ pub struct NodeArgs {
     /// Fluid: times after the release (s) at which to draw grains and flow arrows into --out.
     #[arg(long, value_delimiter = ',')]
     snapshots: Vec<f64>,
+    /// Fluid: the model — `mac` (the MAC solver) or `still` (quiescent water, the DEM-in-still-water
+    /// baseline).
+    #[arg(long, value_enum, default_value = "mac")]
+    model: dumpsim::cosim::fluid_side::FluidModel,
     /// DEM: wait for a recorder node (`dumpsim node recorder`) before step 0, so that the recording
     /// holds the whole run.
     #[arg(long)]
@@ -147,6 +151,7 @@ pub fn node(kind: NodeKind) -> anyhow::Result<()> {
             let o = dumpsim::nodes::run_fluid_node(
                 &s,
                 c,
+                a.model,
                 &mut observe,
                 &crate::cli::signals::stop_requested,
             )?;

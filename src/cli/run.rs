@@ -46,6 +46,15 @@ pub struct RunArgs {
     /// time, and sharing a core keeps their caches warm: about 10 % faster here.)
     #[arg(long)]
     no_pin: bool,
+    /// The fluid node: `mac` (the MAC solver) or `still` (quiescent water: the DEM-in-still-water
+    /// baseline; in one process the same as `--coupling none`).
+    #[arg(long, value_enum, default_value = "mac")]
+    fluid: dumpsim::cosim::fluid_side::FluidModel,
+    /// Run this command as the fluid node instead of ours (through `sh -c`). `{scenario}`,
+    /// `{namespace}` and `{domain}` in it are replaced by the scenario file, the topic namespace and
+    /// the ROS domain id, which are also in DUMPSIM_SCENARIO, DUMPSIM_NAMESPACE and ROS_DOMAIN_ID.
+    #[arg(long, conflicts_with = "in_process")]
+    fluid_cmd: Option<String>,
     /// Write no recording.
     #[arg(long)]
     no_record: bool,
@@ -289,7 +298,10 @@ pub fn run(mut args: RunArgs) -> anyhow::Result<()> {
     if args.no_snapshots {
         args.snapshots.clear();
     }
-    let scenario = load_scenario(args.scenario.as_ref(), args.coupling)?;
+    let mut scenario = load_scenario(args.scenario.as_ref(), args.coupling)?;
+    if args.in_process && args.fluid == dumpsim::cosim::fluid_side::FluidModel::Still {
+        scenario.coupling.mode = CouplingMode::None;
+    }
     let out = args.out.clone().unwrap_or_else(|| {
         PathBuf::from("runs").join(format!("{}-{}", scenario.name, utc_stamp()))
     });
@@ -510,15 +522,37 @@ fn launch(args: &RunArgs, scenario: &Scenario, out: &std::path::Path) -> anyhow:
     };
     let snaps: Vec<String> = args.snapshots.iter().map(|t| t.to_string()).collect();
     let fluid_log = log("fluid.log")?;
-    let mut fluid_cmd = Command::new(&exe);
-    fluid_cmd
-        .args(["node", "fluid"])
-        .args(&common)
-        .stdout(fluid_log.try_clone()?)
-        .stderr(fluid_log);
-    if !snaps.is_empty() {
-        fluid_cmd.arg("--snapshots").arg(snaps.join(","));
-    }
+    let mut fluid_cmd = match &args.fluid_cmd {
+        Some(cmd) => {
+            let domain = std::env::var("ROS_DOMAIN_ID").unwrap_or_else(|_| "0".into());
+            let expanded = cmd
+                .replace("{scenario}", &scen.display().to_string())
+                .replace("{namespace}", &ns)
+                .replace("{domain}", &domain);
+            tracing::info!(command = %expanded, "external fluid node");
+            let mut c = Command::new("sh");
+            c.arg("-c")
+                .arg(expanded)
+                .env("DUMPSIM_SCENARIO", &scen)
+                .env("DUMPSIM_NAMESPACE", &ns);
+            c
+        }
+        None => {
+            let mut c = Command::new(&exe);
+            c.args(["node", "fluid"])
+                .args(&common)
+                .arg("--model")
+                .arg(match args.fluid {
+                    dumpsim::cosim::fluid_side::FluidModel::Mac => "mac",
+                    dumpsim::cosim::fluid_side::FluidModel::Still => "still",
+                });
+            if !snaps.is_empty() {
+                c.arg("--snapshots").arg(snaps.join(","));
+            }
+            c
+        }
+    };
+    fluid_cmd.stdout(fluid_log.try_clone()?).stderr(fluid_log);
     let pin = (!args.no_pin
         && scenario.coupling.exchange == dumpsim::cosim::protocol::Exchange::Serial)
         .then(crate::cli::signals::first_allowed_cpu);
@@ -653,7 +687,19 @@ fn launch(args: &RunArgs, scenario: &Scenario, out: &std::path::Path) -> anyhow:
         serde_json::from_str(&t).with_context(|| format!("cannot read {}", p.display()))
     };
     let d: dumpsim::nodes::DemNodeOutcome = serde_json::from_value(read("dem.json")?)?;
-    let f: dumpsim::nodes::FluidNodeOutcome = serde_json::from_value(read("fluid.json")?)?;
+    let f: dumpsim::nodes::FluidNodeOutcome = match &args.fluid_cmd {
+        None => serde_json::from_value(read("fluid.json")?)?,
+        // A node of someone else's reports nothing to us.
+        Some(_) => dumpsim::nodes::FluidNodeOutcome {
+            steps: d.intervals,
+            fluid_steps: 0,
+            fluid_digest: "n/a (external fluid node)".into(),
+            mean_pressure_iterations: 0.0,
+            fluid_cells: (0, 0),
+            clipped_cells: 0,
+            compute_s: 0.0,
+        },
+    };
     let outcome = CoupledOutcome {
         fill: d.fill,
         dump: d.dump,

@@ -22,6 +22,18 @@ use crate::fluid::{Boundaries, FluidError, FluidParameters, FluidWorld};
 use crate::math::{vector, Real, Vector};
 use serde::{Deserialize, Serialize};
 
+/// Which fluid model a fluid node runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum FluidModel {
+    /// The MAC solver of the scenario (PHYSICS.md §2), coupled as the scenario says.
+    #[default]
+    Mac,
+    /// Quiescent water: zero velocity and water density at every grain, whatever the grains do —
+    /// the classical "DEM in still water" baseline (the same as `coupling.mode = "none"`).
+    Still,
+}
+
 /// How the grains drive the fluid.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
@@ -59,6 +71,19 @@ pub struct FluidSide {
 }
 
 impl FluidSide {
+    /// The fluid side of a scenario for a model: [`FluidModel::Still`] is the scenario's grid with
+    /// the coupling switched off (no deposit, no fluid steps, samples u = w = 0, ρ = ρ_w).
+    pub fn with_model(
+        sc: &crate::scenario::Scenario,
+        model: FluidModel,
+    ) -> Result<Self, FluidError> {
+        let mut f = Self::from_scenario(sc)?;
+        if model == FluidModel::Still {
+            f.mode = CouplingMode::None;
+        }
+        Ok(f)
+    }
+
     /// The fluid side of a scenario: the tank of W × h with cells of about `fluid.cell_size`.
     pub fn from_scenario(sc: &crate::scenario::Scenario) -> Result<Self, FluidError> {
         let params = FluidParameters {

@@ -1,0 +1,78 @@
+//! A deliberately broken fluid node, the test fixture of `dumpsim check-fluid-node`: it speaks the
+//! contract but breaks one point of it, chosen by `--defect`:
+//! * `short` — from step 2 on its samples have one entry fewer than there are grains;
+//! * `nan` — from step 2 on the first grain's `u` is NaN;
+//! * `no-ack` — answers every step but never acknowledges the final message.
+//!
+//! Usage: `broken_fluid_node --defect short --scenario FILE --namespace NS` (ROS_DOMAIN_ID from the
+//! environment; loopback-only discovery).
+
+use dumpsim::cosim::messages::{FluidSampleSet, Hello, CONTRACT_VERSION};
+use dumpsim::transport::{handshake, publish, FluidLink, TransportConfig};
+use std::time::{Duration, Instant};
+
+fn arg(name: &str) -> Option<String> {
+    let args: Vec<String> = std::env::args().collect();
+    args.iter()
+        .position(|a| a == name)
+        .and_then(|i| args.get(i + 1).cloned())
+}
+
+fn main() -> anyhow::Result<()> {
+    let defect = arg("--defect").unwrap_or_else(|| "short".into());
+    let scenario = match arg("--scenario") {
+        Some(p) => dumpsim::scenario::Scenario::from_file(std::path::Path::new(&p))?,
+        None => dumpsim::scenario::Scenario::default(),
+    };
+    let ns = arg("--namespace").unwrap_or_else(|| "/dumpsim".into());
+    let config = TransportConfig::from_env(&ns, None)?;
+    let mut link = FluidLink::new(config.clone())?;
+    let hello = Hello {
+        version: CONTRACT_VERSION,
+        role: "fluid".into(),
+        scenario: scenario.name.clone(),
+        scenario_digest: dumpsim::nodes::scenario_digest(&scenario),
+        grains: 0,
+        interval: scenario.coupling.interval,
+    };
+    handshake(&link.hello_out, &mut link.hello_in, &hello, "dem", &config)?;
+    let rw = scenario.water.density;
+    let start = Instant::now();
+    while start.elapsed() < Duration::from_secs(60) {
+        if link.finish.take_until(Instant::now()).is_some() {
+            if defect != "no-ack" {
+                let done = Hello {
+                    role: "fluid-done".into(),
+                    ..hello.clone()
+                };
+                publish(&link.hello_out, "hello", done)?;
+            }
+            std::thread::sleep(Duration::from_millis(200));
+            return Ok(());
+        }
+        let Some(s) = link
+            .states
+            .take_until(Instant::now() + Duration::from_millis(100))
+        else {
+            publish(&link.hello_out, "hello", hello.clone())?;
+            continue;
+        };
+        let mut n = s.len();
+        if defect == "short" && s.step >= 2 {
+            n -= 1;
+        }
+        let mut m = FluidSampleSet {
+            version: CONTRACT_VERSION,
+            step: s.step,
+            time: s.time,
+            u: vec![0.0; n],
+            w: vec![0.0; n],
+            density: vec![rw; n],
+        };
+        if defect == "nan" && s.step >= 2 {
+            m.u[0] = f64::NAN;
+        }
+        publish(&link.samples, "fluid_samples", m)?;
+    }
+    Ok(())
+}

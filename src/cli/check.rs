@@ -1,0 +1,254 @@
+//! `dumpsim check-fluid-node`: runs our DEM node against a fluid node started by a command and
+//! reports, point by point, whether that node follows the contract of `msgs/README.md`.
+
+use anyhow::Context;
+use clap::Args;
+use dumpsim::cosim::messages::{FluidSampleSet, Hello, MessageError};
+use dumpsim::cosim::protocol::ProtocolError;
+use dumpsim::nodes::PartnerWatch;
+use dumpsim::transport::{Discovery, TransportConfig};
+use std::path::PathBuf;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// Options of `dumpsim check-fluid-node`.
+#[derive(Debug, Args)]
+pub struct CheckArgs {
+    /// The fluid node to check, run through `sh -c`. `{scenario}`, `{namespace}` and `{domain}` are
+    /// replaced (and set in DUMPSIM_SCENARIO, DUMPSIM_NAMESPACE, ROS_DOMAIN_ID), e.g.
+    /// "dumpsim node fluid --scenario {scenario} --namespace {namespace}".
+    #[arg(long)]
+    fluid_cmd: String,
+    /// Scenario (default: the embedded default), run for --end-time only.
+    #[arg(long)]
+    scenario: Option<PathBuf>,
+    /// Simulated time after the release to run (s).
+    #[arg(long, default_value_t = 0.1)]
+    end_time: f64,
+    /// Topic namespace of the check.
+    #[arg(long, default_value = "/dumpsim_check")]
+    namespace: String,
+    /// Discovery range; default loopback only.
+    #[arg(long, value_enum)]
+    discovery: Option<Discovery>,
+    /// Seconds the node may take to answer a step.
+    #[arg(long, default_value_t = 3.0)]
+    step_timeout: f64,
+    /// Seconds the node may take to appear.
+    #[arg(long, default_value_t = 30.0)]
+    start_timeout: f64,
+    /// Write the report as JSON here.
+    #[arg(long)]
+    report: Option<PathBuf>,
+}
+
+#[derive(Default)]
+struct Collector {
+    peer: Option<Hello>,
+    accepted: u64,
+    repeats: u64,
+    out_of_order: Vec<String>,
+    lengths: Vec<String>,
+    non_finite: Vec<String>,
+    version: Vec<String>,
+    acknowledged: bool,
+}
+
+impl PartnerWatch for Collector {
+    fn handshake(&mut self, peer: &Hello) {
+        self.peer = Some(peer.clone());
+    }
+    fn samples(&mut self, expected: u64, m: &FluidSampleSet, v: &Result<(), ProtocolError>) {
+        match v {
+            Ok(()) if m.step == expected => self.accepted += 1,
+            Ok(()) => self.repeats += 1,
+            Err(e @ ProtocolError::OutOfOrder { .. }) => self.out_of_order.push(e.to_string()),
+            Err(ProtocolError::Malformed { source, .. }) => {
+                let s = source.to_string();
+                match source {
+                    MessageError::Length { .. } => self.lengths.push(s),
+                    MessageError::Version { .. } => self.version.push(s),
+                    _ => self.non_finite.push(s),
+                }
+            }
+            Err(e) => self.out_of_order.push(e.to_string()),
+        }
+    }
+    fn acknowledged(&mut self) {
+        self.acknowledged = true;
+    }
+}
+
+/// One point of the contract and its verdict.
+#[derive(Debug, serde::Serialize)]
+struct Point {
+    point: &'static str,
+    passed: bool,
+    detail: String,
+}
+
+fn first(v: &[String]) -> String {
+    match v.len() {
+        0 => String::new(),
+        1 => v[0].clone(),
+        n => format!("{} (and {} more)", v[0], n - 1),
+    }
+}
+
+/// `dumpsim check-fluid-node`.
+pub fn check(a: CheckArgs) -> anyhow::Result<()> {
+    anyhow::ensure!(
+        a.end_time > 0.0 && a.step_timeout > 0.0 && a.start_timeout > 0.0,
+        "--end-time, --step-timeout and --start-timeout must be positive"
+    );
+    let mut s = crate::cli::run::load_scenario(a.scenario.as_ref(), None)?;
+    s.run.end_time = s.run.end_time.min(a.end_time);
+    let dir = std::env::temp_dir().join(format!("dumpsim-check-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let scen = dir.join("scenario.toml");
+    std::fs::write(&scen, s.to_toml())
+        .with_context(|| format!("cannot write {}", scen.display()))?;
+    let mut config = TransportConfig::from_env(&a.namespace, a.discovery)?;
+    config.step_timeout = a.step_timeout;
+    config.start_timeout = a.start_timeout;
+    let cmd = a
+        .fluid_cmd
+        .replace("{scenario}", &scen.display().to_string())
+        .replace("{namespace}", &config.namespace)
+        .replace("{domain}", &config.domain.to_string());
+    let log_path = dir.join("fluid.log");
+    let log = std::fs::File::create(&log_path)
+        .with_context(|| format!("cannot create {}", log_path.display()))?;
+    println!("checking the fluid node `{cmd}`");
+    println!(
+        "  scenario {} for {} s, namespace {}, ROS_DOMAIN_ID {}; its output goes to {}",
+        s.name,
+        s.run.end_time,
+        config.namespace,
+        config.domain,
+        log_path.display()
+    );
+    let mut child = Command::new("sh")
+        .arg("-c")
+        .arg(&cmd)
+        .env("DUMPSIM_SCENARIO", &scen)
+        .env("DUMPSIM_NAMESPACE", &config.namespace)
+        .env("ROS_DOMAIN_ID", config.domain.to_string())
+        .stdin(Stdio::null())
+        .stdout(log.try_clone()?)
+        .stderr(log)
+        .spawn()
+        .with_context(|| format!("cannot start `{cmd}`"))?;
+    crate::cli::signals::install();
+    let mut watch = Collector::default();
+    let result = dumpsim::nodes::run_dem_node_watched(
+        &s,
+        config.clone(),
+        &mut |_, _| {},
+        &crate::cli::signals::stop_requested,
+        &mut watch,
+    );
+    // Give the node a moment to exit by itself after the final message, then stop it.
+    let until = Instant::now() + Duration::from_secs(2);
+    let mut exited = None;
+    while Instant::now() < until {
+        if let Ok(Some(st)) = child.try_wait() {
+            exited = Some(st);
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    if exited.is_none() {
+        crate::cli::signals::terminate(child.id());
+        let _ = child.wait();
+    }
+    let err = result.as_ref().err().map(|e| e.to_string());
+    let intervals = result.as_ref().map(|o| o.intervals).ok();
+    let w = &watch;
+    let points = vec![
+        Point {
+            point: "handshake (Hello with role fluid, contract version 1, same scenario)",
+            passed: w.peer.is_some(),
+            detail: match (&w.peer, &err) {
+                (Some(p), _) => format!("scenario `{}`", p.scenario),
+                (None, Some(e)) => e.clone(),
+                (None, None) => "no Hello".into(),
+            },
+        },
+        Point {
+            point: "answers every step within the step time-out",
+            passed: result.is_ok(),
+            detail: match (&err, intervals) {
+                (None, Some(k)) => {
+                    format!("{} steps answered ({} repeats ignored)", k + 1, w.repeats)
+                }
+                (Some(e), _) => format!("{e} ({} steps answered before)", w.accepted),
+                _ => String::new(),
+            },
+        },
+        Point {
+            point: "answers in order (each FluidSamples carries the step it answers)",
+            passed: w.out_of_order.is_empty() && w.accepted > 0,
+            detail: first(&w.out_of_order),
+        },
+        Point {
+            point: "contract version in every message",
+            passed: w.version.is_empty() && w.accepted > 0,
+            detail: first(&w.version),
+        },
+        Point {
+            point: "arrays of the right length (one entry per grain)",
+            passed: w.lengths.is_empty() && w.accepted > 0,
+            detail: first(&w.lengths),
+        },
+        Point {
+            point: "finite values",
+            passed: w.non_finite.is_empty() && w.accepted > 0,
+            detail: first(&w.non_finite),
+        },
+        Point {
+            point: "acknowledges the final message (Hello with role fluid-done)",
+            passed: w.acknowledged,
+            detail: if w.acknowledged {
+                String::new()
+            } else if result.is_ok() {
+                "no acknowledgement".into()
+            } else {
+                "not reached".into()
+            },
+        },
+    ];
+    for p in &points {
+        println!(
+            "  {}  {}{}",
+            if p.passed { "PASS" } else { "FAIL" },
+            p.point,
+            if p.detail.is_empty() {
+                String::new()
+            } else {
+                format!(": {}", p.detail)
+            }
+        );
+    }
+    let passed = points.iter().filter(|p| p.passed).count();
+    println!("{passed} of {} points passed", points.len());
+    if let Some(p) = &a.report {
+        std::fs::write(p, serde_json::to_string_pretty(&points)?)
+            .with_context(|| format!("cannot write {}", p.display()))?;
+    }
+    if passed < points.len() {
+        let tail = std::fs::read_to_string(&log_path).unwrap_or_default();
+        let lines: Vec<&str> = tail.lines().collect();
+        eprintln!(
+            "the end of the node's output ({}):\n{}",
+            log_path.display(),
+            lines[lines.len().saturating_sub(6)..].join("\n")
+        );
+        anyhow::bail!(
+            "the fluid node does not follow the contract ({} of {} points failed)",
+            points.len() - passed,
+            points.len()
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,187 @@
+//! Contract: a fluid node is replaceable. `dumpsim check-fluid-node` passes our MAC node and our
+//! still-water node on every point and fails a deliberately broken node (examples/broken_fluid_node)
+//! on the point it breaks, with the reason; `dumpsim run --fluid still` as two processes ends where
+//! the one-process DEM-in-still-water run (`--coupling none`) ends, to the bit; `--fluid-cmd` runs
+//! any command as the fluid node.
+//!
+//! Each run is inside its own `unshare --net` namespace with its own ROS_DOMAIN_ID.
+
+use dumpsim::cosim::driver::{run_coupled, NoClock, Quiet};
+use dumpsim::cosim::fluid_side::CouplingMode;
+use dumpsim::scenario::Scenario;
+use std::path::PathBuf;
+use std::process::Command;
+
+const EXE: &str = env!("CARGO_BIN_EXE_dumpsim");
+const SMALL: &str =
+    "name = \"swap\"\n[grains]\ncount = 60\n[run]\nend_time = 0.3\n[fluid]\ncell_size = 0.01\n";
+
+fn broken() -> PathBuf {
+    // Cargo builds the examples for `cargo test`, next to the binary.
+    PathBuf::from(EXE)
+        .parent()
+        .unwrap()
+        .join("examples/broken_fluid_node")
+}
+
+fn dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("dumpsim-swap-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn in_namespace(domain: u32, script: &str) -> (bool, String) {
+    let out = Command::new("unshare")
+        .args([
+            "--net",
+            "sh",
+            "-c",
+            &format!("ip link set lo up && export ROS_DOMAIN_ID={domain}; {script}"),
+        ])
+        .output()
+        .expect("unshare runs (root, util-linux)");
+    (
+        out.status.success(),
+        format!(
+            "{}{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        ),
+    )
+}
+
+fn check(domain: u32, node: &str) -> (bool, String) {
+    in_namespace(
+        domain,
+        &format!("{EXE} check-fluid-node --end-time 0.05 --fluid-cmd '{node} --scenario {{scenario}} --namespace {{namespace}}'"),
+    )
+}
+
+fn point(out: &str, name: &str) -> String {
+    out.lines()
+        .find(|l| l.contains(name) && (l.contains("PASS") || l.contains("FAIL")))
+        .unwrap_or_else(|| panic!("no point `{name}` in\n{out}"))
+        .to_string()
+}
+
+#[test]
+fn our_mac_and_still_nodes_pass_every_point() {
+    for (domain, node) in [
+        (49, format!("{EXE} node fluid")),
+        (50, format!("{EXE} node fluid --model still")),
+    ] {
+        let (ok, out) = check(domain, &node);
+        assert!(ok, "{node}:\n{out}");
+        assert!(out.contains("7 of 7 points passed"), "{out}");
+        assert!(!out.contains("FAIL"), "{out}");
+    }
+}
+
+#[test]
+fn a_broken_node_fails_on_the_point_it_breaks() {
+    let b = broken();
+    assert!(b.exists(), "{} not built", b.display());
+    let (ok, out) = check(51, &format!("{} --defect short", b.display()));
+    assert!(!ok, "{out}");
+    let p = point(&out, "arrays of the right length");
+    assert!(
+        p.contains("FAIL") && p.contains("has 299 entries, expected 300"),
+        "{p}"
+    );
+    assert!(point(&out, "handshake").contains("PASS"), "{out}");
+    assert!(point(&out, "finite values").contains("PASS"), "{out}");
+    assert!(point(&out, "answers every step").contains("FAIL"), "{out}");
+    assert!(out.contains("does not follow the contract"), "{out}");
+
+    let (ok, out) = check(52, &format!("{} --defect nan", b.display()));
+    assert!(!ok, "{out}");
+    let p = point(&out, "finite values");
+    assert!(
+        p.contains("FAIL") && p.contains("non-finite `u` at index 0"),
+        "{p}"
+    );
+    assert!(
+        point(&out, "arrays of the right length").contains("PASS"),
+        "{out}"
+    );
+
+    let (ok, out) = check(53, &format!("{} --defect no-ack", b.display()));
+    assert!(!ok, "{out}");
+    assert!(point(&out, "answers every step").contains("FAIL"), "{out}");
+    assert!(
+        point(&out, "acknowledges the final message").contains("FAIL"),
+        "{out}"
+    );
+    assert!(
+        point(&out, "arrays of the right length").contains("PASS"),
+        "{out}"
+    );
+}
+
+#[test]
+fn the_still_node_run_is_the_dem_in_still_water() {
+    let d = dir("still");
+    let f = d.join("s.toml");
+    std::fs::write(&f, SMALL).unwrap();
+    let mut s = Scenario::from_toml(SMALL, "s").unwrap();
+    s.coupling.mode = CouplingMode::None;
+    let reference = run_coupled(&s, &mut Quiet, &mut NoClock).unwrap();
+    let o = d.join("out");
+    let (ok, out) = in_namespace(
+        54,
+        &format!(
+            "{EXE} run --quiet --no-record --no-snapshots --fluid still --scenario {} --out {}",
+            f.display(),
+            o.display()
+        ),
+    );
+    assert!(ok, "{out}");
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(o.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(
+        v["outcome"]["dump"]["digest"].as_str().unwrap(),
+        reference.dump.digest
+    );
+    // And the coupled run differs: the still node really is another fluid.
+    let coupled = run_coupled(
+        &Scenario::from_toml(SMALL, "s").unwrap(),
+        &mut Quiet,
+        &mut NoClock,
+    )
+    .unwrap();
+    assert_ne!(coupled.dump.digest, reference.dump.digest);
+}
+
+#[test]
+fn any_command_can_be_the_fluid_node() {
+    let d = dir("cmd");
+    let f = d.join("s.toml");
+    std::fs::write(&f, SMALL).unwrap();
+    let reference = run_coupled(
+        &Scenario::from_toml(SMALL, "s").unwrap(),
+        &mut Quiet,
+        &mut NoClock,
+    )
+    .unwrap();
+    let o = d.join("out");
+    let (ok, out) = in_namespace(
+        55,
+        &format!(
+            "{EXE} run --quiet --no-record --no-snapshots --scenario {} --out {} --fluid-cmd '{EXE} node fluid --scenario {{scenario}} --namespace {{namespace}}'",
+            f.display(),
+            o.display()
+        ),
+    );
+    assert!(ok, "{out}");
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(o.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(
+        v["outcome"]["dump"]["digest"].as_str().unwrap(),
+        reference.dump.digest
+    );
+    assert_eq!(
+        v["outcome"]["fluid_digest"].as_str().unwrap(),
+        "n/a (external fluid node)"
+    );
+}

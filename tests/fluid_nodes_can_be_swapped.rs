@@ -185,3 +185,42 @@ fn any_command_can_be_the_fluid_node() {
         "n/a (external fluid node)"
     );
 }
+
+fn python_node() -> String {
+    format!(
+        "python3 {}/examples/still_fluid_node.py",
+        env!("CARGO_MANIFEST_DIR")
+    )
+}
+
+#[test]
+fn the_python_example_node_passes_and_runs_the_dump() {
+    // The conformance check, point by point.
+    let (ok, out) = check(56, &python_node());
+    assert!(ok, "{out}");
+    assert!(out.contains("7 of 7 points passed"), "{out}");
+    // In place of ours: still water in Python gives the same bits as our still-water run.
+    let d = dir("python");
+    let f = d.join("s.toml");
+    std::fs::write(&f, SMALL).unwrap();
+    let mut s = Scenario::from_toml(SMALL, "s").unwrap();
+    s.coupling.mode = CouplingMode::None;
+    let reference = run_coupled(&s, &mut Quiet, &mut NoClock).unwrap();
+    let o = d.join("out");
+    let (ok, out) = in_namespace(
+        57,
+        &format!(
+            "{EXE} run --quiet --no-record --no-snapshots --scenario {} --out {} --fluid-cmd '{} --scenario {{scenario}} --namespace {{namespace}}'",
+            f.display(),
+            o.display(),
+            python_node()
+        ),
+    );
+    assert!(ok, "{out}");
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(o.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(
+        v["outcome"]["dump"]["digest"].as_str().unwrap(),
+        reference.dump.digest
+    );
+}

@@ -46,6 +46,9 @@ pub enum NodeError {
     /// Recording.
     #[error(transparent)]
     Record(#[from] crate::record::RecordError),
+    /// A recording that cannot be fed to a node.
+    #[error("{0}")]
+    Recording(String),
     /// Stopped on request (Ctrl-C or SIGTERM).
     #[error("stopped on request after step {0}")]
     Interrupted(u64),
@@ -567,4 +570,185 @@ pub fn run_recorder_node(
     }
     let (summary, _) = rec.finish()?;
     Ok(summary)
+}
+
+/// How a fluid node's answers compare with the samples of a recording.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+pub struct FeedReport {
+    /// Steps fed to the node.
+    pub steps: u64,
+    /// Steps whose answer equals the recorded samples bit for bit.
+    pub identical: u64,
+    /// Steps with no recorded samples to compare with.
+    pub unrecorded: u64,
+    /// The first step that differs, the field, and the largest |difference| in it.
+    pub first_difference: Option<(u64, String, f64)>,
+    /// Largest |difference| per field over the run.
+    pub max_abs_difference: std::collections::BTreeMap<String, f64>,
+    /// The node acknowledged the final message.
+    pub acknowledged: bool,
+}
+
+/// Feeds the grain states of a recording (read on from `reader`, whose scenario is `s`) to a fluid
+/// node, step by step in lockstep as the DEM would, and compares each answer with the samples
+/// recorded for that step. The recording must hold every step (no decimation of `grain_states`).
+pub fn feed_fluid_node<R: std::io::Read>(
+    reader: &mut crate::record::RecordingReader<R>,
+    s: &Scenario,
+    config: TransportConfig,
+    stop: &dyn Fn() -> bool,
+) -> Result<FeedReport, NodeError> {
+    use crate::record::{ReadItem, Recorded};
+    let mut link = DemLink::new(config.clone())?;
+    let hello = Hello {
+        version: CONTRACT_VERSION,
+        role: "dem".into(),
+        scenario: s.name.clone(),
+        scenario_digest: scenario_digest(s),
+        grains: 0,
+        interval: s.coupling.interval,
+    };
+    handshake(
+        &link.hello_out,
+        &mut link.hello_in,
+        &hello,
+        "fluid",
+        &config,
+    )?;
+    let mut report = FeedReport::default();
+    let mut recorded: std::collections::BTreeMap<u64, FluidSampleSet> = Default::default();
+    let mut finish: Option<Finish> = None;
+    let mut pending_states: Option<GrainStates> = None;
+    let mut expected_step = 0u64;
+    let mut eof = false;
+    let read_err = |e: crate::record::ReadError| NodeError::Recording(e.to_string());
+    loop {
+        // Read on until the next grain states (keeping the recorded samples met on the way).
+        while pending_states.is_none() && !eof {
+            match reader.next_item().map_err(read_err)? {
+                None => eof = true,
+                Some(ReadItem::Message { message, .. }) => match message {
+                    Recorded::GrainStates(g) => pending_states = Some(g),
+                    Recorded::FluidSamples(m) => {
+                        recorded.insert(m.step, m);
+                    }
+                    Recorded::Finish(f) => finish = Some(f),
+                    _ => {}
+                },
+                Some(_) => {}
+            }
+        }
+        let Some(states) = pending_states.take() else {
+            break;
+        };
+        if states.step != expected_step {
+            return Err(NodeError::Recording(format!(
+                "the recording jumps from step {} to step {} of grain_states (decimated?); record every step (no --decimate) to feed a node",
+                expected_step.saturating_sub(1),
+                states.step
+            )));
+        }
+        let n = states.len();
+        // Publish until the answer of this step arrives.
+        let start = Instant::now();
+        let answer = 'wait: loop {
+            if stop() {
+                return Err(NodeError::Interrupted(states.step));
+            }
+            publish(&link.states, "grain_states", states.clone())?;
+            let until = Instant::now() + Duration::from_millis(250);
+            while let Some(m) = link.samples.take_until(until) {
+                if m.step == states.step {
+                    break 'wait m;
+                }
+            }
+            if start.elapsed().as_secs_f64() > config.step_timeout {
+                return Err(silent(
+                    "fluid",
+                    start.elapsed().as_secs_f64(),
+                    states.step.checked_sub(1),
+                    &config,
+                ));
+            }
+            // The node may not have heard our hello yet (matching is not delivery).
+            publish(&link.hello_out, "hello", hello.clone())?;
+        };
+        report.steps += 1;
+        expected_step = states.step + 1;
+        // The recorded samples of this step may come after its states: read on a little.
+        while !recorded.contains_key(&states.step) && !eof {
+            match reader.next_item().map_err(read_err)? {
+                None => eof = true,
+                Some(ReadItem::Message { message, .. }) => match message {
+                    Recorded::FluidSamples(m) => {
+                        recorded.insert(m.step, m);
+                    }
+                    Recorded::GrainStates(g) => {
+                        pending_states = Some(g);
+                        break;
+                    }
+                    Recorded::Finish(f) => finish = Some(f),
+                    _ => {}
+                },
+                Some(_) => {}
+            }
+        }
+        match recorded.remove(&states.step) {
+            None => report.unrecorded += 1,
+            Some(r) => {
+                let mut same = r.u.len() == n && answer.u.len() == n;
+                for (name, a, b) in [
+                    ("u", &answer.u, &r.u),
+                    ("w", &answer.w, &r.w),
+                    ("density", &answer.density, &r.density),
+                ] {
+                    let mut worst: f64 = if a.len() != b.len() {
+                        f64::INFINITY
+                    } else {
+                        0.0
+                    };
+                    for (x, y) in a.iter().zip(b) {
+                        if x.to_bits() != y.to_bits() {
+                            worst = worst.max((x - y).abs());
+                            same = false;
+                        }
+                    }
+                    if a.len() != b.len() {
+                        same = false;
+                    }
+                    let e = report
+                        .max_abs_difference
+                        .entry(name.to_string())
+                        .or_insert(0.0);
+                    *e = e.max(worst);
+                    if worst != 0.0 && report.first_difference.is_none() {
+                        report.first_difference = Some((states.step, name.to_string(), worst));
+                    }
+                }
+                if same {
+                    report.identical += 1;
+                }
+            }
+        }
+        recorded.retain(|&k, _| k > states.step);
+    }
+    // The end, as the DEM ends a run.
+    let fin = finish.unwrap_or(Finish {
+        version: CONTRACT_VERSION,
+        step: expected_step.saturating_sub(1),
+        time: expected_step.saturating_sub(1) as f64 * s.coupling.interval,
+        reason: FinishReason::EndTime,
+    });
+    let start = Instant::now();
+    'ack: while start.elapsed().as_secs_f64() < config.step_timeout {
+        publish(&link.finish, "finish", fin.into())?;
+        let until = Instant::now() + Duration::from_millis(100);
+        while let Some(h) = link.hello_in.take_until(until) {
+            if h.role == "fluid-done" {
+                report.acknowledged = true;
+                break 'ack;
+            }
+        }
+    }
+    Ok(report)
 }

@@ -11,7 +11,8 @@ use dumpsim::cosim::driver::{run_coupled, NoClock, Quiet};
 use dumpsim::scenario::Scenario;
 use std::process::Command;
 
-const SMALL: &str = "name = \"hosts\"\n[grains]\ncount = 60\n[run]\nend_time = 0.3\n[fluid]\ncell_size = 0.01\n";
+const SMALL: &str =
+    "name = \"hosts\"\n[grains]\ncount = 60\n[run]\nend_time = 0.3\n[fluid]\ncell_size = 0.01\n";
 
 #[test]
 fn dem_and_fluid_in_two_namespaces_end_as_the_single_host_run() {
@@ -72,8 +73,14 @@ fn dem_and_fluid_in_two_namespaces_end_as_the_single_host_run() {
     let fluid: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(d.join("fluid/fluid.json")).unwrap())
             .unwrap();
-    assert_eq!(dem["dump"]["digest"].as_str().unwrap(), reference.dump.digest);
-    assert_eq!(fluid["fluid_digest"].as_str().unwrap(), reference.fluid_digest);
+    assert_eq!(
+        dem["dump"]["digest"].as_str().unwrap(),
+        reference.dump.digest
+    );
+    assert_eq!(
+        fluid["fluid_digest"].as_str().unwrap(),
+        reference.fluid_digest
+    );
     // The grain states (60 grains × 10 arrays × 8 bytes a step) went out over the veth link, the
     // samples came back over it.
     let bytes = |key: &str| -> u64 {

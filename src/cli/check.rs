@@ -95,6 +95,152 @@ fn first(v: &[String]) -> String {
     }
 }
 
+/// Starts a node command through `sh -c` with the contract's environment.
+fn spawn_node(
+    cmd: &str,
+    scen: &std::path::Path,
+    config: &TransportConfig,
+    log: std::fs::File,
+) -> anyhow::Result<std::process::Child> {
+    Command::new("sh")
+        .arg("-c")
+        .arg(cmd)
+        .env("DUMPSIM_SCENARIO", scen)
+        .env("DUMPSIM_NAMESPACE", &config.namespace)
+        .env("ROS_DOMAIN_ID", config.domain.to_string())
+        .stdin(Stdio::null())
+        .stdout(log.try_clone()?)
+        .stderr(log)
+        .spawn()
+        .with_context(|| format!("cannot start `{cmd}`"))
+}
+
+/// Gives a node a moment to exit by itself after the final message, then stops it.
+fn stop_node(child: &mut std::process::Child) {
+    let until = Instant::now() + Duration::from_secs(2);
+    while Instant::now() < until {
+        if let Ok(Some(_)) = child.try_wait() {
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    crate::cli::signals::terminate(child.id());
+    let _ = child.wait();
+}
+
+/// Options of `dumpsim replay-node`.
+#[derive(Debug, Args)]
+pub struct ReplayNodeArgs {
+    /// A recording with every step (made without --decimate), e.g. of a serial run.
+    file: PathBuf,
+    /// The fluid node, run through `sh -c` (placeholders as for check-fluid-node).
+    #[arg(long)]
+    fluid_cmd: String,
+    /// Topic namespace.
+    #[arg(long, default_value = "/dumpsim_replay")]
+    namespace: String,
+    /// Discovery range; default loopback only.
+    #[arg(long, value_enum)]
+    discovery: Option<Discovery>,
+    /// Seconds the node may take to answer a step.
+    #[arg(long, default_value_t = 5.0)]
+    step_timeout: f64,
+    /// Seconds the node may take to appear.
+    #[arg(long, default_value_t = 30.0)]
+    start_timeout: f64,
+    /// Write the comparison as JSON here.
+    #[arg(long)]
+    report: Option<PathBuf>,
+    /// Exit with an error unless every answer equals the recorded samples bit for bit.
+    #[arg(long)]
+    expect_identical: bool,
+}
+
+/// `dumpsim replay-node`: feeds the recorded grain states to a fluid node and compares its
+/// answers with the recorded samples.
+pub fn replay_node(a: ReplayNodeArgs) -> anyhow::Result<()> {
+    use dumpsim::record::{ReadItem, RecordingReader};
+    let mut reader = RecordingReader::open(&a.file)?;
+    let scenario = loop {
+        match reader.next_item()? {
+            Some(ReadItem::Attachment { name, data }) if name == "scenario.toml" => {
+                let text = String::from_utf8(data)
+                    .map_err(|_| anyhow::anyhow!("the scenario.toml attachment is not UTF-8"))?;
+                break dumpsim::scenario::Scenario::from_toml(
+                    &text,
+                    "the recording's scenario.toml",
+                )?;
+            }
+            Some(ReadItem::Message { .. }) | None => anyhow::bail!(
+                "{} holds no scenario.toml attachment before its messages: not a dumpsim recording",
+                a.file.display()
+            ),
+            Some(_) => {}
+        }
+    };
+    let dir = std::env::temp_dir().join(format!("dumpsim-replay-node-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let scen = dir.join("scenario.toml");
+    std::fs::write(&scen, scenario.to_toml())
+        .with_context(|| format!("cannot write {}", scen.display()))?;
+    let mut config = TransportConfig::from_env(&a.namespace, a.discovery)?;
+    config.step_timeout = a.step_timeout;
+    config.start_timeout = a.start_timeout;
+    let cmd = a
+        .fluid_cmd
+        .replace("{scenario}", &scen.display().to_string())
+        .replace("{namespace}", &config.namespace)
+        .replace("{domain}", &config.domain.to_string());
+    let log_path = dir.join("fluid.log");
+    let log = std::fs::File::create(&log_path)
+        .with_context(|| format!("cannot create {}", log_path.display()))?;
+    println!(
+        "feeding the grain states of {} (scenario {}) to `{cmd}`",
+        a.file.display(),
+        scenario.name
+    );
+    let mut child = spawn_node(&cmd, &scen, &config, log)?;
+    crate::cli::signals::install();
+    let result = dumpsim::nodes::feed_fluid_node(
+        &mut reader,
+        &scenario,
+        config,
+        &crate::cli::signals::stop_requested,
+    );
+    stop_node(&mut child);
+    let r = result.with_context(|| format!("the node's output is in {}", log_path.display()))?;
+    if let Some(w) = &reader.truncated {
+        eprintln!("warning: {w}");
+    }
+    println!(
+        "{} steps fed; {} answers bit-identical to the recording, {} steps had no recorded samples; final message {}",
+        r.steps,
+        r.identical,
+        r.unrecorded,
+        if r.acknowledged { "acknowledged" } else { "NOT acknowledged" }
+    );
+    for (field, d) in &r.max_abs_difference {
+        println!("  largest |difference| in {field:<8} {d:.3e}");
+    }
+    if let Some((step, field, d)) = &r.first_difference {
+        println!(
+            "  first difference at step {step}, field {field} (largest |difference| there {d:.3e})"
+        );
+    }
+    if let Some(p) = &a.report {
+        std::fs::write(p, serde_json::to_string_pretty(&r)?)
+            .with_context(|| format!("cannot write {}", p.display()))?;
+    }
+    if a.expect_identical && (r.identical != r.steps || r.steps == 0) {
+        anyhow::bail!(
+            "{} of {} answers differ from the recording",
+            r.steps - r.identical,
+            r.steps
+        );
+    }
+    Ok(())
+}
+
 /// `dumpsim check-fluid-node`.
 pub fn check(a: CheckArgs) -> anyhow::Result<()> {
     anyhow::ensure!(
@@ -128,17 +274,7 @@ pub fn check(a: CheckArgs) -> anyhow::Result<()> {
         config.domain,
         log_path.display()
     );
-    let mut child = Command::new("sh")
-        .arg("-c")
-        .arg(&cmd)
-        .env("DUMPSIM_SCENARIO", &scen)
-        .env("DUMPSIM_NAMESPACE", &config.namespace)
-        .env("ROS_DOMAIN_ID", config.domain.to_string())
-        .stdin(Stdio::null())
-        .stdout(log.try_clone()?)
-        .stderr(log)
-        .spawn()
-        .with_context(|| format!("cannot start `{cmd}`"))?;
+    let mut child = spawn_node(&cmd, &scen, &config, log)?;
     crate::cli::signals::install();
     let mut watch = Collector::default();
     let result = dumpsim::nodes::run_dem_node_watched(
@@ -148,20 +284,7 @@ pub fn check(a: CheckArgs) -> anyhow::Result<()> {
         &crate::cli::signals::stop_requested,
         &mut watch,
     );
-    // Give the node a moment to exit by itself after the final message, then stop it.
-    let until = Instant::now() + Duration::from_secs(2);
-    let mut exited = None;
-    while Instant::now() < until {
-        if let Ok(Some(st)) = child.try_wait() {
-            exited = Some(st);
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(50));
-    }
-    if exited.is_none() {
-        crate::cli::signals::terminate(child.id());
-        let _ = child.wait();
-    }
+    stop_node(&mut child);
     let err = result.as_ref().err().map(|e| e.to_string());
     let intervals = result.as_ref().map(|o| o.intervals).ok();
     let w = &watch;

@@ -39,6 +39,9 @@ enum Command {
     Replay(record::ReplayArgs),
     /// Check that a fluid node (ours or anyone's, started by a command) follows the contract.
     CheckFluidNode(check::CheckArgs),
+    /// Feed the grain states of a recording to a fluid node and compare its answers with the
+    /// recorded samples (to debug a swapped node).
+    ReplayNode(check::ReplayNodeArgs),
     /// Print or check scenario files.
     Scenario {
         #[command(subcommand)]
@@ -94,6 +97,7 @@ pub fn main() -> ExitCode {
         Command::Bench { which } => bench::bench(which),
         Command::Replay(args) => record::replay(args),
         Command::CheckFluidNode(args) => check::check(args),
+        Command::ReplayNode(args) => check::replay_node(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -3,6 +3,8 @@
 //! message that feeds them; Rerun's own CLI (`rerun rrd verify`, `rerun rrd print`, from the
 //! `rerun-sdk` that `.ci/run` installs) accepts the `.rrd` and finds those entity paths in it.
 
+mod common;
+
 use dumpsim::record::{Kind, ReadItem, RecordingReader};
 use dumpsim::scenario::Scenario;
 use std::collections::BTreeMap;
@@ -106,34 +108,7 @@ fn replaying_the_sample_logs_the_expected_entities() {
         String::from_utf8_lossy(&verify.stdout),
         String::from_utf8_lossy(&verify.stderr)
     );
-    let print = Command::new("rerun")
-        .env("CI", "1")
-        .args(["rrd", "print"])
-        .arg(&rrd)
-        .output()
-        .unwrap();
-    assert!(print.status.success());
-    // Lines `Chunk(..) with N rows (..) - /path - data columns: [Archetype:field ...]`: rows per
-    // (path, archetype) as Rerun reads them back.
-    let text = String::from_utf8_lossy(&print.stdout);
-    let mut rows: BTreeMap<(String, String), u64> = BTreeMap::new();
-    for line in text.lines().filter(|l| l.starts_with("Chunk(")) {
-        let n: u64 = line
-            .split(" with ")
-            .nth(1)
-            .and_then(|s| s.split(' ').next())
-            .and_then(|s| s.parse().ok())
-            .unwrap();
-        let parts: Vec<&str> = line.split(" - ").collect();
-        let path = parts[1].trim().to_string();
-        let arch = parts[2]
-            .trim_start_matches("data columns: [")
-            .split(':')
-            .next()
-            .unwrap()
-            .to_string();
-        *rows.entry((path, arch)).or_insert(0) += n;
-    }
+    let rows = common::rrd_rows(&rrd);
     for (path, arch, want) in [
         ("/world/grains", "Points2D", states),
         ("/plots/kinetic_energy", "Scalars", states),

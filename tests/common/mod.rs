@@ -50,3 +50,43 @@ pub fn dry_world(
     };
     DemWorld::new(grains, walls, params).expect("valid world")
 }
+
+/// Rows per (entity path, archetype) of an `.rrd` file, as Rerun's own CLI (`rerun rrd print`)
+/// reads it back: lines `Chunk(..) with N rows (..) - /path - data columns: [Archetype:field ...]`.
+/// `CI=1` keeps the CLI's analytics off.
+pub fn rrd_rows(rrd: &std::path::Path) -> std::collections::BTreeMap<(String, String), u64> {
+    let print = std::process::Command::new("rerun")
+        .env("CI", "1")
+        .args(["rrd", "print"])
+        .arg(rrd)
+        .output()
+        .expect("the rerun CLI (pip install rerun-sdk==0.36.3) is on PATH");
+    assert!(
+        print.status.success(),
+        "rerun rrd print {}: {}",
+        rrd.display(),
+        String::from_utf8_lossy(&print.stderr)
+    );
+    let text = String::from_utf8_lossy(&print.stdout);
+    let mut rows = std::collections::BTreeMap::new();
+    for line in text.lines().filter(|l| l.starts_with("Chunk(")) {
+        let n: u64 = line
+            .split(" with ")
+            .nth(1)
+            .and_then(|s| s.split(' ').next())
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(0);
+        let parts: Vec<&str> = line.split(" - ").collect();
+        if parts.len() < 3 {
+            continue;
+        }
+        let arch = parts[2]
+            .trim_start_matches("data columns: [")
+            .split(':')
+            .next()
+            .unwrap_or("")
+            .to_string();
+        *rows.entry((parts[1].trim().to_string(), arch)).or_insert(0) += n;
+    }
+    rows
+}

@@ -35,7 +35,14 @@ fn main() -> anyhow::Result<()> {
         grains: 0,
         interval: scenario.coupling.interval,
     };
-    handshake(&link.hello_out, &mut link.hello_in, &hello, "dem", &config)?;
+    handshake(
+        &link.hello_out,
+        &mut link.hello_in,
+        &hello,
+        "dem",
+        &config,
+        &|| false,
+    )?;
     let rw = scenario.water.density;
     let start = Instant::now();
     while start.elapsed() < Duration::from_secs(60) {

@@ -243,6 +243,7 @@ pub fn run_dem_node_watched(
         &hello,
         "fluid",
         &config,
+        stop,
     )?;
     watch.handshake(&peer);
     tracing::info!(domain = config.domain, namespace = %config.namespace, "fluid node matched");
@@ -362,7 +363,14 @@ pub fn run_fluid_node(
         grains: 0,
         interval: s.coupling.interval,
     };
-    handshake(&link.hello_out, &mut link.hello_in, &hello, "dem", &config)?;
+    handshake(
+        &link.hello_out,
+        &mut link.hello_in,
+        &hello,
+        "dem",
+        &config,
+        stop,
+    )?;
     // The DEM may still be waiting for our hello: keep sending it until its first states arrive.
     let mut fe = FluidEndpoint::new(s.coupling.exchange);
     let mut answered: Option<FluidSampleSet> = None;
@@ -614,6 +622,7 @@ pub fn feed_fluid_node<R: std::io::Read>(
         &hello,
         "fluid",
         &config,
+        stop,
     )?;
     let mut report = FeedReport::default();
     let mut recorded: std::collections::BTreeMap<u64, FluidSampleSet> = Default::default();

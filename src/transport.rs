@@ -65,6 +65,9 @@ pub enum TransportError {
         /// Namespace.
         namespace: String,
     },
+    /// Stopped on request (Ctrl-C or SIGTERM) before the partner appeared.
+    #[error("stopped on request while waiting for the partner")]
+    Stopped,
     /// The peer speaks another contract.
     #[error("peer {role} speaks contract version {got}, this node version {CONTRACT_VERSION}")]
     Version {
@@ -431,18 +434,23 @@ impl FluidLink {
     }
 }
 
-/// Publishes `ours` every 100 ms until a Hello with role `want` arrives, then checks it.
+/// Publishes `ours` every 100 ms until a Hello with role `want` arrives (and, for the DEM with
+/// `wait_for_recorder`, a recorder's), then checks it; gives up when `stop()` says so.
 pub fn handshake(
     out: &Publisher<Hello>,
     inbox: &mut Inbox<Hello>,
     ours: &Hello,
     want: &str,
     config: &TransportConfig,
+    stop: &dyn Fn() -> bool,
 ) -> Result<Hello, TransportError> {
     let start = Instant::now();
     let mut need_recorder = config.wait_for_recorder && want == "fluid";
     let mut partner: Option<Hello> = None;
     loop {
+        if stop() {
+            return Err(TransportError::Stopped);
+        }
         publish(out, "hello", ours.clone())?;
         let until = Instant::now() + Duration::from_millis(100);
         while let Some(h) = inbox.take_until(until) {

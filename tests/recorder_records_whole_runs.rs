@@ -275,3 +275,24 @@ fn an_unwritable_destination_is_an_error_at_start() {
         assert!(!d.join("out").join("summary.json").exists());
     }
 }
+
+#[test]
+fn a_recorder_that_cannot_write_stops_the_node_run_with_its_reason() {
+    let d = dir("nodes-full");
+    std::fs::write(d.join("s.toml"), SMALL).unwrap();
+    let exe = env!("CARGO_BIN_EXE_dumpsim");
+    let out = in_namespace(&format!(
+        "export ROS_DOMAIN_ID=70; {exe} run --quiet --no-snapshots --scenario {} --out {} --record /dev/full",
+        d.join("s.toml").display(),
+        d.join("out").display()
+    ));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("the recorder node failed") && err.contains("No space left on device"),
+        "{err}"
+    );
+    // The nodes were stopped before they ran the dump.
+    assert!(!d.join("out").join("summary.json").exists());
+    assert!(!d.join("out").join("dem.json").exists());
+}

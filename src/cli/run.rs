@@ -627,7 +627,8 @@ fn launch(args: &RunArgs, scenario: &Scenario, out: &std::path::Path) -> anyhow:
         if crate::cli::signals::stop_requested() {
             crate::cli::signals::terminate(dem.id());
             crate::cli::signals::terminate(fluid.id());
-            let _ = (dem.wait(), fluid.wait());
+            stop_process(&mut dem);
+            stop_process(&mut fluid);
             stop_child(&mut recorder);
             pb.finish_and_clear();
             anyhow::bail!(
@@ -646,7 +647,8 @@ fn launch(args: &RunArgs, scenario: &Scenario, out: &std::path::Path) -> anyhow:
         {
             crate::cli::signals::terminate(dem.id());
             crate::cli::signals::terminate(fluid.id());
-            let _ = (dem.wait(), fluid.wait());
+            stop_process(&mut dem);
+            stop_process(&mut fluid);
             pb.finish_and_clear();
             anyhow::bail!(
                 "the recorder node failed ({st}), so the run was stopped; the end of {}:\n{}",
@@ -662,7 +664,8 @@ fn launch(args: &RunArgs, scenario: &Scenario, out: &std::path::Path) -> anyhow:
             if let Some(st) = st.filter(|s| !s.success()) {
                 crate::cli::signals::terminate(other);
                 pb.finish_and_clear();
-                let _ = (dem.wait(), fluid.wait());
+                stop_process(&mut dem);
+                stop_process(&mut fluid);
                 stop_child(&mut recorder);
                 anyhow::bail!(
                     "the {name} node failed ({st}); the end of {}:\n{}",
@@ -742,9 +745,26 @@ fn launch(args: &RunArgs, scenario: &Scenario, out: &std::path::Path) -> anyhow:
 /// Stops a child (SIGTERM: the recorder finishes its file) and waits for it.
 fn stop_child(c: &mut Option<std::process::Child>) {
     if let Some(ch) = c.as_mut() {
-        crate::cli::signals::terminate(ch.id());
-        let _ = ch.wait();
+        stop_process(ch);
     }
+}
+
+/// SIGTERM, up to 10 s to exit, then SIGKILL; waits for the child.
+fn stop_process(ch: &mut std::process::Child) {
+    crate::cli::signals::terminate(ch.id());
+    let until = Instant::now() + std::time::Duration::from_secs(10);
+    while Instant::now() < until {
+        if let Ok(Some(_)) = ch.try_wait() {
+            return;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    tracing::warn!(
+        pid = ch.id(),
+        "a node did not stop within 10 s of SIGTERM; killing it"
+    );
+    let _ = ch.kill();
+    let _ = ch.wait();
 }
 
 /// Lets the recorder finish on its own (it stops half a second after the final message), then

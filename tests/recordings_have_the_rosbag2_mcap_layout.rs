@@ -2,7 +2,7 @@
 //! `ros2msg` schema per type holding the `.msg` text (dependencies after 80 `=` and `MSG: pkg/Type`),
 //! `cdr` channels with `offered_qos_profiles`, CDR payloads with the encapsulation header, zstd
 //! chunks, the scenario attached, a `rosbag2` metadata record — and every message type comes back
-//! from it unchanged. Decimation keeps every N-th step and the last one; repeated steps are dropped
+//! from it unchanged. Decimation keeps every N-th message and the last one; repeated steps are dropped
 //! and missing ones counted. The layout is read back with the `mcap` crate's own summary reader,
 //! not with our reader.
 
@@ -238,11 +238,15 @@ fn the_file_has_the_ros2_profile_schemas_channels_and_metadata() {
 }
 
 #[test]
-fn decimation_keeps_every_nth_step_and_the_last() {
+fn decimation_keeps_every_nth_message_and_the_last() {
     let mut msgs = vec![];
     for k in 0..=10 {
         msgs.push(Recorded::GrainStates(grains(k, 3)));
         msgs.push(Recorded::FluidSamples(samples(k, 3)));
+        // The field comes every 2 steps (as with the fluid node's --field-every 2).
+        if k % 2 == 0 {
+            msgs.push(Recorded::FluidField(field(k)));
+        }
     }
     msgs.push(Recorded::Finish(Finish {
         version: 1,
@@ -250,7 +254,7 @@ fn decimation_keeps_every_nth_step_and_the_last() {
         time: 0.05,
         reason: FinishReason::Rest,
     }));
-    let d = Decimation::parse("grain_states=3, fluid_samples=4").unwrap();
+    let d = Decimation::parse("grain_states=3, fluid_samples=4, fluid_field=2").unwrap();
     let (bytes, summary) = write(&msgs, d);
     let (items, _) = read_all(&bytes);
     let steps = |kind: Kind| -> Vec<u64> {
@@ -264,6 +268,8 @@ fn decimation_keeps_every_nth_step_and_the_last() {
     };
     assert_eq!(steps(Kind::GrainStates), vec![0, 3, 6, 9, 10]);
     assert_eq!(steps(Kind::FluidSamples), vec![0, 4, 8, 10]);
+    // Every 2nd field message (fields at steps 0, 2, …, 10), whatever its step number.
+    assert_eq!(steps(Kind::FluidField), vec![0, 4, 8, 10]);
     // The final state comes before the final message.
     let last_kind = items.iter().rev().find_map(|i| match i {
         ReadItem::Message { message, .. } => Some(message.kind()),

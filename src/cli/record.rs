@@ -160,8 +160,8 @@ pub fn replay(a: ReplayArgs) -> anyhow::Result<()> {
 /// Recording options of `dumpsim run` and `dumpsim node recorder`.
 #[derive(Debug, Args, Clone)]
 pub struct RecordArgs {
-    /// Keep every N-th step of some topics, e.g. `grain_states=2,fluid_field=5` (the last step is
-    /// always kept). Default: every message.
+    /// Keep every N-th message of some topics, e.g. `grain_states=2,fluid_field=5` (for the grain
+    /// states and samples that is every N-th step; the last one is always kept). Default: all.
     #[arg(long, default_value = "")]
     pub decimate: String,
     /// Record only these topics (names without the namespace, comma-separated: hello, grain_states,

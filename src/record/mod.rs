@@ -17,8 +17,8 @@
 //!   at the end a metadata record `rosbag2` whose key `serialized_metadata` holds the bag information
 //!   YAML (version 9, storage `mcap`, counts, start and duration), as `ros2 bag info` reads it.
 //!
-//! Decimation keeps every N-th step of a topic (step % N == 0) and always the last step seen, so a
-//! recording ends on the final state.
+//! Decimation keeps every N-th message of a topic (repeats not counted: for the grain states and
+//! samples, every N-th step) and always the last one seen, so a recording ends on the final state.
 
 pub mod read;
 pub mod write;

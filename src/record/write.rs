@@ -31,7 +31,8 @@ pub enum RecordError {
     Decimation(String),
 }
 
-/// Keep every N-th step of the stepped topics (1: every step).
+/// Keep every N-th message of the stepped topics (1: all). Repeats do not count; for
+/// `grain_states` and `fluid_samples`, which come every step, that is every N-th step.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct Decimation {
     /// `grain_states`.
@@ -115,6 +116,8 @@ struct TopicState {
     channel: u16,
     sequence: u32,
     last_seen: Option<u64>,
+    /// Distinct steps seen so far (the decimation counts these).
+    index: u64,
     held: Option<Held>,
     written: u64,
     received: u64,
@@ -297,8 +300,10 @@ impl<W: Write + Seek> McapRecorder<W> {
                 self.summary.missed_steps += step - expected.min(step);
             }
             st.last_seen = Some(step);
+            let index = st.index;
+            st.index += 1;
             self.summary.last_step = Some(self.summary.last_step.map_or(step, |l| l.max(step)));
-            if !step.is_multiple_of(every) {
+            if !index.is_multiple_of(every) {
                 st.held = Some(Held {
                     data: m.to_cdr(),
                     step,

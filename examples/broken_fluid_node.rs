@@ -27,14 +27,7 @@ fn main() -> anyhow::Result<()> {
     let ns = arg("--namespace").unwrap_or_else(|| "/dumpsim".into());
     let config = TransportConfig::from_env(&ns, None)?;
     let mut link = FluidLink::new(config.clone())?;
-    let hello = Hello {
-        version: CONTRACT_VERSION,
-        role: "fluid".into(),
-        scenario: scenario.name.clone(),
-        scenario_digest: dumpsim::nodes::scenario_digest(&scenario),
-        grains: 0,
-        interval: scenario.coupling.interval,
-    };
+    let hello = dumpsim::nodes::hello("fluid", &scenario, 0);
     handshake(
         &link.hello_out,
         &mut link.hello_in,

@@ -63,6 +63,18 @@ pub fn scenario_digest(s: &Scenario) -> u64 {
     h.finish()
 }
 
+/// The `Hello` a node of `role` sends for scenario `s`.
+pub fn hello(role: &str, s: &Scenario, grains: u32) -> Hello {
+    Hello {
+        version: CONTRACT_VERSION,
+        role: role.into(),
+        scenario: s.name.clone(),
+        scenario_digest: scenario_digest(s),
+        grains,
+        interval: s.coupling.interval,
+    }
+}
+
 /// What the DEM node reports.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct DemNodeOutcome {
@@ -205,6 +217,30 @@ fn exchange_step(
     }
 }
 
+/// Publishes the final message until the fluid acknowledges it (`Hello` of role `fluid-done`);
+/// the partner's silence error after the step time-out.
+fn finish_run(link: &mut DemLink, fin: Finish, last: u64) -> Result<(), NodeError> {
+    let start = Instant::now();
+    loop {
+        publish(&link.finish, "finish", fin.into())?;
+        let until = Instant::now() + Duration::from_millis(100);
+        while let Some(h) = link.hello_in.take_until(until) {
+            if h.role == "fluid-done" {
+                return Ok(());
+            }
+        }
+        let cfg = &link.endpoint.config;
+        if start.elapsed().as_secs_f64() > cfg.step_timeout {
+            return Err(silent(
+                "fluid",
+                start.elapsed().as_secs_f64(),
+                Some(last),
+                cfg,
+            ));
+        }
+    }
+}
+
 /// Runs the DEM node: fill, handshake, lockstep, finish.
 pub fn run_dem_node(
     s: &Scenario,
@@ -229,14 +265,7 @@ pub fn run_dem_node_watched(
     let mut dem = DemSide::new(dump, s.coupling.interval)?;
     let n = dem.dump.world.grains.len();
     let mut link = DemLink::new(config.clone())?;
-    let hello = Hello {
-        version: CONTRACT_VERSION,
-        role: "dem".into(),
-        scenario: s.name.clone(),
-        scenario_digest: scenario_digest(s),
-        grains: n as u32,
-        interval: s.coupling.interval,
-    };
+    let hello = hello("dem", s, n as u32);
     let peer = handshake(
         &link.hello_out,
         &mut link.hello_in,
@@ -316,25 +345,8 @@ pub fn run_dem_node_watched(
         time: dem.time_of(last),
         reason,
     };
-    let start = Instant::now();
-    'ack: loop {
-        publish(&link.finish, "finish", fin.into())?;
-        let until = Instant::now() + Duration::from_millis(100);
-        while let Some(h) = link.hello_in.take_until(until) {
-            if h.role == "fluid-done" {
-                watch.acknowledged();
-                break 'ack;
-            }
-        }
-        if start.elapsed().as_secs_f64() > config.step_timeout {
-            return Err(silent(
-                "fluid",
-                start.elapsed().as_secs_f64(),
-                Some(last),
-                &config,
-            ));
-        }
-    }
+    finish_run(&mut link, fin, last)?;
+    watch.acknowledged();
     Ok(DemNodeOutcome {
         fill,
         dump: dem.outcome(ended),
@@ -355,14 +367,7 @@ pub fn run_fluid_node(
 ) -> Result<FluidNodeOutcome, NodeError> {
     let mut fluid = FluidSide::with_model(s, model).map_err(CoupledError::from)?;
     let mut link = FluidLink::new(config.clone())?;
-    let hello = Hello {
-        version: CONTRACT_VERSION,
-        role: "fluid".into(),
-        scenario: s.name.clone(),
-        scenario_digest: scenario_digest(s),
-        grains: 0,
-        interval: s.coupling.interval,
-    };
+    let hello = hello("fluid", s, 0);
     handshake(
         &link.hello_out,
         &mut link.hello_in,
@@ -507,14 +512,7 @@ pub fn run_recorder_node(
         &opts.topics,
     )?;
     let mut link = crate::transport::RecorderLink::new(config.clone())?;
-    let hello = Hello {
-        version: CONTRACT_VERSION,
-        role: "recorder".into(),
-        scenario: s.name.clone(),
-        scenario_digest: scenario_digest(s),
-        grains: 0,
-        interval: s.coupling.interval,
-    };
+    let hello = hello("recorder", s, 0);
     tracing::info!(file = %opts.path.display(), namespace = %config.namespace, "recording");
     let mut started = false;
     let mut finished_at: Option<Instant> = None;
@@ -608,14 +606,7 @@ pub fn feed_fluid_node<R: std::io::Read>(
 ) -> Result<FeedReport, NodeError> {
     use crate::record::{ReadItem, Recorded};
     let mut link = DemLink::new(config.clone())?;
-    let hello = Hello {
-        version: CONTRACT_VERSION,
-        role: "dem".into(),
-        scenario: s.name.clone(),
-        scenario_digest: scenario_digest(s),
-        grains: 0,
-        interval: s.coupling.interval,
-    };
+    let hello = hello("dem", s, 0);
     handshake(
         &link.hello_out,
         &mut link.hello_in,
@@ -625,113 +616,75 @@ pub fn feed_fluid_node<R: std::io::Read>(
         stop,
     )?;
     let mut report = FeedReport::default();
+    let mut de = DemEndpoint::new();
     let mut recorded: std::collections::BTreeMap<u64, FluidSampleSet> = Default::default();
     let mut finish: Option<Finish> = None;
-    let mut pending_states: Option<GrainStates> = None;
-    let mut expected_step = 0u64;
-    let mut eof = false;
-    let read_err = |e: crate::record::ReadError| NodeError::Recording(e.to_string());
-    loop {
-        // Read on until the next grain states (keeping the recorded samples met on the way).
-        while pending_states.is_none() && !eof {
-            match reader.next_item().map_err(read_err)? {
-                None => eof = true,
-                Some(ReadItem::Message { message, .. }) => match message {
-                    Recorded::GrainStates(g) => pending_states = Some(g),
+    // Reads on to the next grain states, keeping the recorded samples and final message met on
+    // the way (the samples of step k come before the states of step k + 1).
+    let mut read_on = |recorded: &mut std::collections::BTreeMap<u64, FluidSampleSet>,
+                       finish: &mut Option<Finish>|
+     -> Result<Option<GrainStates>, NodeError> {
+        while let Some(item) = reader
+            .next_item()
+            .map_err(|e| NodeError::Recording(e.to_string()))?
+        {
+            if let ReadItem::Message { message, .. } = item {
+                match message {
+                    Recorded::GrainStates(g) => return Ok(Some(g)),
                     Recorded::FluidSamples(m) => {
                         recorded.insert(m.step, m);
                     }
-                    Recorded::Finish(f) => finish = Some(f),
+                    Recorded::Finish(f) => *finish = Some(f),
                     _ => {}
-                },
-                Some(_) => {}
+                }
             }
         }
-        let Some(states) = pending_states.take() else {
-            break;
-        };
-        if states.step != expected_step {
+        Ok(None)
+    };
+    let mut next = read_on(&mut recorded, &mut finish)?;
+    while let Some(states) = next.take() {
+        if states.step != de.awaiting {
             return Err(NodeError::Recording(format!(
                 "the recording jumps from step {} to step {} of grain_states (decimated?); record every step (no --decimate) to feed a node",
-                expected_step.saturating_sub(1),
+                de.awaiting.saturating_sub(1),
                 states.step
             )));
         }
         let n = states.len();
-        // Publish until the answer of this step arrives.
-        let start = Instant::now();
-        let answer = 'wait: loop {
-            if stop() {
-                return Err(NodeError::Interrupted(states.step));
-            }
-            publish(&link.states, "grain_states", states.clone())?;
-            let until = Instant::now() + Duration::from_millis(250);
-            while let Some(m) = link.samples.take_until(until) {
-                if m.step == states.step {
-                    break 'wait m;
-                }
-            }
-            if start.elapsed().as_secs_f64() > config.step_timeout {
-                return Err(silent(
-                    "fluid",
-                    start.elapsed().as_secs_f64(),
-                    states.step.checked_sub(1),
-                    &config,
-                ));
-            }
-            // The node may not have heard our hello yet (matching is not delivery).
-            publish(&link.hello_out, "hello", hello.clone())?;
-        };
+        let (answer, _) =
+            exchange_step(&mut link, &mut de, &hello, &states, n, stop, &mut NoWatch)?;
+        de.continue_after(states.step + 1);
         report.steps += 1;
-        expected_step = states.step + 1;
-        // The recorded samples of this step may come after its states: read on a little.
-        while !recorded.contains_key(&states.step) && !eof {
-            match reader.next_item().map_err(read_err)? {
-                None => eof = true,
-                Some(ReadItem::Message { message, .. }) => match message {
-                    Recorded::FluidSamples(m) => {
-                        recorded.insert(m.step, m);
-                    }
-                    Recorded::GrainStates(g) => {
-                        pending_states = Some(g);
-                        break;
-                    }
-                    Recorded::Finish(f) => finish = Some(f),
-                    _ => {}
-                },
-                Some(_) => {}
-            }
-        }
+        next = read_on(&mut recorded, &mut finish)?;
         match recorded.remove(&states.step) {
             None => report.unrecorded += 1,
             Some(r) => {
-                let mut same = r.u.len() == n && answer.u.len() == n;
+                let mut same = true;
                 for (name, a, b) in [
                     ("u", &answer.u, &r.u),
                     ("w", &answer.w, &r.w),
                     ("density", &answer.density, &r.density),
                 ] {
-                    let mut worst: f64 = if a.len() != b.len() {
+                    let differs = a.len() != b.len()
+                        || a.iter().zip(b).any(|(x, y)| x.to_bits() != y.to_bits());
+                    let worst = if a.len() != b.len() {
                         f64::INFINITY
                     } else {
-                        0.0
+                        a.iter()
+                            .zip(b)
+                            .map(|(x, y)| (x - y).abs())
+                            .fold(0.0, f64::max)
                     };
-                    for (x, y) in a.iter().zip(b) {
-                        if x.to_bits() != y.to_bits() {
-                            worst = worst.max((x - y).abs());
-                            same = false;
-                        }
-                    }
-                    if a.len() != b.len() {
-                        same = false;
-                    }
                     let e = report
                         .max_abs_difference
                         .entry(name.to_string())
                         .or_insert(0.0);
                     *e = e.max(worst);
-                    if worst != 0.0 && report.first_difference.is_none() {
-                        report.first_difference = Some((states.step, name.to_string(), worst));
+                    if differs {
+                        same = false;
+                        if report.first_difference.is_none() {
+                            report.first_difference = Some((states.step, name.to_string(), worst));
+                        }
                     }
                 }
                 if same {
@@ -744,20 +697,14 @@ pub fn feed_fluid_node<R: std::io::Read>(
     // The end, as the DEM ends a run.
     let fin = finish.unwrap_or(Finish {
         version: CONTRACT_VERSION,
-        step: expected_step.saturating_sub(1),
-        time: expected_step.saturating_sub(1) as f64 * s.coupling.interval,
+        step: de.awaiting.saturating_sub(1),
+        time: de.awaiting.saturating_sub(1) as f64 * s.coupling.interval,
         reason: FinishReason::EndTime,
     });
-    let start = Instant::now();
-    'ack: while start.elapsed().as_secs_f64() < config.step_timeout {
-        publish(&link.finish, "finish", fin.into())?;
-        let until = Instant::now() + Duration::from_millis(100);
-        while let Some(h) = link.hello_in.take_until(until) {
-            if h.role == "fluid-done" {
-                report.acknowledged = true;
-                break 'ack;
-            }
-        }
-    }
+    report.acknowledged = match finish_run(&mut link, fin, fin.step) {
+        Ok(()) => true,
+        Err(NodeError::Transport(TransportError::PeerSilent { .. })) => false,
+        Err(e) => return Err(e),
+    };
     Ok(report)
 }

@@ -91,7 +91,9 @@ pub fn blueprint() -> rerun::blueprint::Blueprint {
 /// Turns messages into Rerun logs.
 pub struct View {
     rec: rerun::RecordingStream,
-    scenario: Option<Scenario>,
+    /// The scenario (shared, so that a frame can hold it while logging) and the top of the speed
+    /// colour scale, 2 w_t.
+    scenario: Option<(std::rc::Rc<Scenario>, Real)>,
     report: ReplayReport,
     last_grains: Option<GrainStates>,
     barge_open: bool,
@@ -173,16 +175,26 @@ impl View {
             "scenario",
             &rerun::TextDocument::new(text).with_media_type(rerun::MediaType::markdown()),
         )?;
-        self.scenario = Some(s);
+        let wt = s.fluid_force.drag.terminal_speed(
+            s.grains.size.representative_diameter(),
+            s.grains.density,
+            s.water.density,
+            s.water.kinematic_viscosity,
+            s.water.gravity,
+        );
+        self.scenario = Some((std::rc::Rc::new(s), (2.0 * wt).max(1e-6)));
         Ok(())
     }
 
-    fn scenario(&self) -> Result<&Scenario, ReplayError> {
-        self.scenario.as_ref().ok_or_else(|| {
-            ReplayError::Scenario(
-                "the recording has no scenario.toml attachment before its first message".into(),
-            )
-        })
+    fn scenario(&self) -> Result<std::rc::Rc<Scenario>, ReplayError> {
+        self.scenario
+            .as_ref()
+            .map(|(s, _)| s.clone())
+            .ok_or_else(|| {
+                ReplayError::Scenario(
+                    "the recording has no scenario.toml attachment before its first message".into(),
+                )
+            })
     }
 
     fn set_time(&self, step: u64, t: Real) {
@@ -205,18 +217,11 @@ impl View {
     }
 
     fn grains(&mut self, g: &GrainStates) -> Result<(), ReplayError> {
-        let s = self.scenario()?.clone();
+        let s = self.scenario()?;
+        let vmax = self.scenario.as_ref().map_or(1.0, |(_, v)| *v);
         self.set_time(g.step, g.time);
         self.report.last_step = Some(g.step);
         let n = g.len();
-        let wt = s.fluid_force.drag.terminal_speed(
-            s.grains.size.representative_diameter(),
-            s.grains.density,
-            s.water.density,
-            s.water.kinematic_viscosity,
-            s.water.gravity,
-        );
-        let vmax = (2.0 * wt).max(1e-6);
         let pos: Vec<[f32; 2]> = (0..n).map(|i| [g.x[i] as f32, y(g.z[i])]).collect();
         let radii: Vec<f32> = g.diameter.iter().map(|d| 0.5 * *d as f32).collect();
         let colors: Vec<rerun::Color> = (0..n)
@@ -311,7 +316,7 @@ impl View {
     }
 
     fn field(&mut self, f: &FluidField) -> Result<(), ReplayError> {
-        let s = self.scenario()?.clone();
+        let s = self.scenario()?;
         self.set_time(f.step, f.time);
         let (nx, nz) = (f.nx as usize, f.nz as usize);
         if f.u.len() != (nx + 1) * nz || f.w.len() != nx * (nz + 1) || f.density.len() != nx * nz {
@@ -376,7 +381,7 @@ impl View {
         let Some(g) = self.last_grains.take() else {
             return Ok(());
         };
-        let s = self.scenario()?.clone();
+        let s = self.scenario()?;
         let grains: Vec<_> = (0..g.len())
             .filter(|&i| g.z[i] < s.water.depth)
             .map(|i| {

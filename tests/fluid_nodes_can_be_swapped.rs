@@ -6,11 +6,14 @@
 //!
 //! Each run is inside its own `unshare --net` namespace with its own ROS_DOMAIN_ID.
 
+mod common;
+
+use common::{fresh_dir as dir, in_netns_domain as in_namespace};
+
 use dumpsim::cosim::driver::{run_coupled, NoClock, Quiet};
 use dumpsim::cosim::fluid_side::CouplingMode;
 use dumpsim::scenario::Scenario;
 use std::path::PathBuf;
-use std::process::Command;
 
 const EXE: &str = env!("CARGO_BIN_EXE_dumpsim");
 const SMALL: &str =
@@ -22,33 +25,6 @@ fn broken() -> PathBuf {
         .parent()
         .unwrap()
         .join("examples/broken_fluid_node")
-}
-
-fn dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("dumpsim-swap-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn in_namespace(domain: u32, script: &str) -> (bool, String) {
-    let out = Command::new("unshare")
-        .args([
-            "--net",
-            "sh",
-            "-c",
-            &format!("ip link set lo up && export ROS_DOMAIN_ID={domain}; {script}"),
-        ])
-        .output()
-        .expect("unshare runs (root, util-linux)");
-    (
-        out.status.success(),
-        format!(
-            "{}{}",
-            String::from_utf8_lossy(&out.stdout),
-            String::from_utf8_lossy(&out.stderr)
-        ),
-    )
 }
 
 fn check(domain: u32, node: &str) -> (bool, String) {
@@ -121,7 +97,7 @@ fn a_broken_node_fails_on_the_point_it_breaks() {
 
 #[test]
 fn the_still_node_run_is_the_dem_in_still_water() {
-    let d = dir("still");
+    let d = dir("swap-still");
     let f = d.join("s.toml");
     std::fs::write(&f, SMALL).unwrap();
     let mut s = Scenario::from_toml(SMALL, "s").unwrap();
@@ -155,7 +131,7 @@ fn the_still_node_run_is_the_dem_in_still_water() {
 
 #[test]
 fn any_command_can_be_the_fluid_node() {
-    let d = dir("cmd");
+    let d = dir("swap-cmd");
     let f = d.join("s.toml");
     std::fs::write(&f, SMALL).unwrap();
     let reference = run_coupled(
@@ -200,7 +176,7 @@ fn the_python_example_node_passes_and_runs_the_dump() {
     assert!(ok, "{out}");
     assert!(out.contains("7 of 7 points passed"), "{out}");
     // In place of ours: still water in Python gives the same bits as our still-water run.
-    let d = dir("python");
+    let d = dir("swap-python");
     let f = d.join("s.toml");
     std::fs::write(&f, SMALL).unwrap();
     let mut s = Scenario::from_toml(SMALL, "s").unwrap();

@@ -3,18 +3,19 @@
 //! `.rrd` file, which Rerun's own CLI must accept (`rerun rrd verify`; CI=1 keeps its analytics off).
 //! The DDS run is inside its own `unshare --net` namespace with its own ROS_DOMAIN_ID.
 
+mod common;
+
+use common::fresh_dir;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+fn dir(name: &str) -> PathBuf {
+    fresh_dir(&format!("live-{name}"))
+}
+
 const SMALL: &str =
     "name = \"live\"\n[grains]\ncount = 60\n[run]\nend_time = 0.2\n[fluid]\ncell_size = 0.01\n";
-
-fn dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("dumpsim-live-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
 
 fn verified_entities(rrd: &Path) -> String {
     assert!(rrd.exists(), "{} not written", rrd.display());

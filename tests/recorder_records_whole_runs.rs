@@ -5,30 +5,19 @@
 //!
 //! DDS tests run inside their own `unshare --net` namespace with their own ROS_DOMAIN_ID.
 
+mod common;
+
+use common::{fresh_dir, in_netns as in_namespace};
+
 use dumpsim::record::{Kind, ReadItem, Recorded, RecordingReader};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-const SMALL: &str = "name = \"rec-small\"\n[grains]\ncount = 80\n[run]\nend_time = 0.3\n[fluid]\ncell_size = 0.01\n";
-
 fn dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("dumpsim-rec-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    fresh_dir(&format!("rec-{name}"))
 }
 
-fn in_namespace(script: &str) -> std::process::Output {
-    Command::new("unshare")
-        .args([
-            "--net",
-            "sh",
-            "-c",
-            &format!("ip link set lo up && {script}"),
-        ])
-        .output()
-        .expect("unshare runs (root, util-linux)")
-}
+const SMALL: &str = "name = \"rec-small\"\n[grains]\ncount = 80\n[run]\nend_time = 0.3\n[fluid]\ncell_size = 0.01\n";
 
 struct Read {
     messages: Vec<Recorded>,

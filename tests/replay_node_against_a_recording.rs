@@ -5,29 +5,13 @@
 //!
 //! Each run is inside its own `unshare --net` namespace with its own ROS_DOMAIN_ID.
 
+mod common;
+
+use common::in_netns_domain as in_namespace;
+
 use std::process::Command;
 
 const EXE: &str = env!("CARGO_BIN_EXE_dumpsim");
-
-fn in_namespace(domain: u32, script: &str) -> (bool, String) {
-    let out = Command::new("unshare")
-        .args([
-            "--net",
-            "sh",
-            "-c",
-            &format!("ip link set lo up && export ROS_DOMAIN_ID={domain}; {script}"),
-        ])
-        .output()
-        .expect("unshare runs (root, util-linux)");
-    (
-        out.status.success(),
-        format!(
-            "{}{}",
-            String::from_utf8_lossy(&out.stdout),
-            String::from_utf8_lossy(&out.stderr)
-        ),
-    )
-}
 
 fn replay(domain: u32, file: &str, node: &str) -> (bool, String) {
     in_namespace(

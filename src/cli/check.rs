@@ -95,24 +95,82 @@ fn first(v: &[String]) -> String {
     }
 }
 
-/// Starts a node command through `sh -c` with the contract's environment.
-fn spawn_node(
+/// A fluid-node command as the contract starts it: `sh -c CMD` with `{scenario}`, `{namespace}` and
+/// `{domain}` replaced, and DUMPSIM_SCENARIO, DUMPSIM_NAMESPACE and ROS_DOMAIN_ID set. Returns the
+/// command and the expanded text.
+pub fn node_command(
     cmd: &str,
     scen: &std::path::Path,
-    config: &TransportConfig,
-    log: std::fs::File,
-) -> anyhow::Result<std::process::Child> {
-    Command::new("sh")
-        .arg("-c")
-        .arg(cmd)
+    namespace: &str,
+    domain: u16,
+) -> (Command, String) {
+    let expanded = cmd
+        .replace("{scenario}", &scen.display().to_string())
+        .replace("{namespace}", namespace)
+        .replace("{domain}", &domain.to_string());
+    let mut c = Command::new("sh");
+    c.arg("-c")
+        .arg(&expanded)
         .env("DUMPSIM_SCENARIO", scen)
-        .env("DUMPSIM_NAMESPACE", &config.namespace)
-        .env("ROS_DOMAIN_ID", config.domain.to_string())
-        .stdin(Stdio::null())
-        .stdout(log.try_clone()?)
-        .stderr(log)
-        .spawn()
-        .with_context(|| format!("cannot start `{cmd}`"))
+        .env("DUMPSIM_NAMESPACE", namespace)
+        .env("ROS_DOMAIN_ID", domain.to_string());
+    (c, expanded)
+}
+
+/// A fluid node under test: started by a command on scenario `s` (written into a folder of its
+/// own, with the node's output in `fluid.log` there).
+struct NodeUnderTest {
+    child: std::process::Child,
+    cmd: String,
+    log: PathBuf,
+}
+
+impl NodeUnderTest {
+    fn start(
+        template: &str,
+        s: &dumpsim::scenario::Scenario,
+        config: &TransportConfig,
+        tag: &str,
+    ) -> anyhow::Result<Self> {
+        let dir = std::env::temp_dir().join(format!("dumpsim-{tag}-{}", std::process::id()));
+        std::fs::create_dir_all(&dir)
+            .with_context(|| format!("cannot create {}", dir.display()))?;
+        let scen = dir.join("scenario.toml");
+        std::fs::write(&scen, s.to_toml())
+            .with_context(|| format!("cannot write {}", scen.display()))?;
+        let log = dir.join("fluid.log");
+        let file = std::fs::File::create(&log)
+            .with_context(|| format!("cannot create {}", log.display()))?;
+        let (mut c, cmd) = node_command(template, &scen, &config.namespace, config.domain);
+        let child = c
+            .stdin(Stdio::null())
+            .stdout(file.try_clone()?)
+            .stderr(file)
+            .spawn()
+            .with_context(|| format!("cannot start `{cmd}`"))?;
+        Ok(Self { child, cmd, log })
+    }
+
+    /// Gives the node a moment to exit by itself after the final message, then stops it.
+    fn stop(&mut self) {
+        stop_node(&mut self.child);
+    }
+}
+
+fn config(
+    namespace: &str,
+    discovery: Option<Discovery>,
+    step_timeout: f64,
+    start_timeout: f64,
+) -> anyhow::Result<TransportConfig> {
+    anyhow::ensure!(
+        step_timeout > 0.0 && start_timeout > 0.0,
+        "--step-timeout and --start-timeout must be positive"
+    );
+    let mut c = TransportConfig::from_env(namespace, discovery)?;
+    c.step_timeout = step_timeout;
+    c.start_timeout = start_timeout;
+    Ok(c)
 }
 
 /// Gives a node a moment to exit by itself after the final message, then stops it.
@@ -178,28 +236,14 @@ pub fn replay_node(a: ReplayNodeArgs) -> anyhow::Result<()> {
             Some(_) => {}
         }
     };
-    let dir = std::env::temp_dir().join(format!("dumpsim-replay-node-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    let scen = dir.join("scenario.toml");
-    std::fs::write(&scen, scenario.to_toml())
-        .with_context(|| format!("cannot write {}", scen.display()))?;
-    let mut config = TransportConfig::from_env(&a.namespace, a.discovery)?;
-    config.step_timeout = a.step_timeout;
-    config.start_timeout = a.start_timeout;
-    let cmd = a
-        .fluid_cmd
-        .replace("{scenario}", &scen.display().to_string())
-        .replace("{namespace}", &config.namespace)
-        .replace("{domain}", &config.domain.to_string());
-    let log_path = dir.join("fluid.log");
-    let log = std::fs::File::create(&log_path)
-        .with_context(|| format!("cannot create {}", log_path.display()))?;
+    let config = config(&a.namespace, a.discovery, a.step_timeout, a.start_timeout)?;
+    let mut node = NodeUnderTest::start(&a.fluid_cmd, &scenario, &config, "replay-node")?;
     println!(
-        "feeding the grain states of {} (scenario {}) to `{cmd}`",
+        "feeding the grain states of {} (scenario {}) to `{}`",
         a.file.display(),
-        scenario.name
+        scenario.name,
+        node.cmd
     );
-    let mut child = spawn_node(&cmd, &scen, &config, log)?;
     crate::cli::signals::install();
     let result = dumpsim::nodes::feed_fluid_node(
         &mut reader,
@@ -207,8 +251,8 @@ pub fn replay_node(a: ReplayNodeArgs) -> anyhow::Result<()> {
         config,
         &crate::cli::signals::stop_requested,
     );
-    stop_node(&mut child);
-    let r = result.with_context(|| format!("the node's output is in {}", log_path.display()))?;
+    node.stop();
+    let r = result.with_context(|| format!("the node's output is in {}", node.log.display()))?;
     if let Some(w) = &reader.truncated {
         eprintln!("warning: {w}");
     }
@@ -243,38 +287,20 @@ pub fn replay_node(a: ReplayNodeArgs) -> anyhow::Result<()> {
 
 /// `dumpsim check-fluid-node`.
 pub fn check(a: CheckArgs) -> anyhow::Result<()> {
-    anyhow::ensure!(
-        a.end_time > 0.0 && a.step_timeout > 0.0 && a.start_timeout > 0.0,
-        "--end-time, --step-timeout and --start-timeout must be positive"
-    );
+    anyhow::ensure!(a.end_time > 0.0, "--end-time must be positive");
     let mut s = crate::cli::run::load_scenario(a.scenario.as_ref(), None)?;
     s.run.end_time = s.run.end_time.min(a.end_time);
-    let dir = std::env::temp_dir().join(format!("dumpsim-check-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    let scen = dir.join("scenario.toml");
-    std::fs::write(&scen, s.to_toml())
-        .with_context(|| format!("cannot write {}", scen.display()))?;
-    let mut config = TransportConfig::from_env(&a.namespace, a.discovery)?;
-    config.step_timeout = a.step_timeout;
-    config.start_timeout = a.start_timeout;
-    let cmd = a
-        .fluid_cmd
-        .replace("{scenario}", &scen.display().to_string())
-        .replace("{namespace}", &config.namespace)
-        .replace("{domain}", &config.domain.to_string());
-    let log_path = dir.join("fluid.log");
-    let log = std::fs::File::create(&log_path)
-        .with_context(|| format!("cannot create {}", log_path.display()))?;
-    println!("checking the fluid node `{cmd}`");
+    let config = config(&a.namespace, a.discovery, a.step_timeout, a.start_timeout)?;
+    let mut node = NodeUnderTest::start(&a.fluid_cmd, &s, &config, "check")?;
+    println!("checking the fluid node `{}`", node.cmd);
     println!(
         "  scenario {} for {} s, namespace {}, ROS_DOMAIN_ID {}; its output goes to {}",
         s.name,
         s.run.end_time,
         config.namespace,
         config.domain,
-        log_path.display()
+        node.log.display()
     );
-    let mut child = spawn_node(&cmd, &scen, &config, log)?;
     crate::cli::signals::install();
     let mut watch = Collector::default();
     let result = dumpsim::nodes::run_dem_node_watched(
@@ -284,7 +310,7 @@ pub fn check(a: CheckArgs) -> anyhow::Result<()> {
         &crate::cli::signals::stop_requested,
         &mut watch,
     );
-    stop_node(&mut child);
+    node.stop();
     let err = result.as_ref().err().map(|e| e.to_string());
     let intervals = result.as_ref().map(|o| o.intervals).ok();
     let w = &watch;
@@ -360,11 +386,11 @@ pub fn check(a: CheckArgs) -> anyhow::Result<()> {
             .with_context(|| format!("cannot write {}", p.display()))?;
     }
     if passed < points.len() {
-        let tail = std::fs::read_to_string(&log_path).unwrap_or_default();
+        let tail = std::fs::read_to_string(&node.log).unwrap_or_default();
         let lines: Vec<&str> = tail.lines().collect();
         eprintln!(
             "the end of the node's output ({}):\n{}",
-            log_path.display(),
+            node.log.display(),
             lines[lines.len().saturating_sub(6)..].join("\n")
         );
         anyhow::bail!(

@@ -1,7 +1,7 @@
 //! Subcommands of `dumpsim`.
 
 mod bench;
-mod check;
+pub mod check;
 mod fluid;
 mod node;
 mod record;

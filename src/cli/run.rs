@@ -524,17 +524,9 @@ fn launch(args: &RunArgs, scenario: &Scenario, out: &std::path::Path) -> anyhow:
     let fluid_log = log("fluid.log")?;
     let mut fluid_cmd = match &args.fluid_cmd {
         Some(cmd) => {
-            let domain = std::env::var("ROS_DOMAIN_ID").unwrap_or_else(|_| "0".into());
-            let expanded = cmd
-                .replace("{scenario}", &scen.display().to_string())
-                .replace("{namespace}", &ns)
-                .replace("{domain}", &domain);
+            let domain = dumpsim::transport::TransportConfig::from_env(&ns, None)?.domain;
+            let (c, expanded) = crate::cli::check::node_command(cmd, &scen, &ns, domain);
             tracing::info!(command = %expanded, "external fluid node");
-            let mut c = Command::new("sh");
-            c.arg("-c")
-                .arg(expanded)
-                .env("DUMPSIM_SCENARIO", &scen)
-                .env("DUMPSIM_NAMESPACE", &ns);
             c
         }
         None => {

@@ -90,3 +90,37 @@ pub fn rrd_rows(rrd: &std::path::Path) -> std::collections::BTreeMap<(String, St
     }
     rows
 }
+
+/// A fresh, empty folder `dumpsim-<tag>-<pid>` under the temp dir.
+pub fn fresh_dir(tag: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("dumpsim-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// Runs `script` with `sh` in a fresh network namespace that has only loopback (up).
+pub fn in_netns(script: &str) -> std::process::Output {
+    std::process::Command::new("unshare")
+        .args([
+            "--net",
+            "sh",
+            "-c",
+            &format!("ip link set lo up && {script}"),
+        ])
+        .output()
+        .expect("unshare runs (root, util-linux)")
+}
+
+/// [`in_netns`] with ROS_DOMAIN_ID = `domain`: success, and standard output then error.
+pub fn in_netns_domain(domain: u32, script: &str) -> (bool, String) {
+    let out = in_netns(&format!("export ROS_DOMAIN_ID={domain}; {script}"));
+    (
+        out.status.success(),
+        format!(
+            "{}{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        ),
+    )
+}

@@ -7,27 +7,14 @@
 //! The test process itself starts no DDS participant: each scenario runs inside
 //! `unshare --net sh -c 'ip link set lo up; …'`, with its own ROS_DOMAIN_ID and namespace.
 
+mod common;
+
+use common::in_netns as in_namespace;
 use dumpsim::cosim::driver::{run_coupled, NoClock, Quiet};
 use dumpsim::scenario::Scenario;
-use std::process::Command;
 
 fn dir(name: &str) -> std::path::PathBuf {
-    let d = std::env::temp_dir().join(format!("dumpsim-dds-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn in_namespace(script: &str) -> std::process::Output {
-    Command::new("unshare")
-        .args([
-            "--net",
-            "sh",
-            "-c",
-            &format!("ip link set lo up && {script}"),
-        ])
-        .output()
-        .expect("unshare runs (root, util-linux)")
+    common::fresh_dir(&format!("dds-{name}"))
 }
 
 #[test]

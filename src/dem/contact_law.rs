@@ -11,6 +11,11 @@
 //! * no-tension joint: if `e_n + d_n ≤ 0` the pair carries no force;
 //! * force on i: `F_i = −(e_n + d_n) n − (e_s + d_s) t`, moment on i `−r_i (e_s + d_s)`.
 //!
+//! Each line is a named sub-model with plain inputs and outputs, in the manner of LAMMPS's granular
+//! sub-models: [`SpringDashpot`] (normal and tangential), [`friction_slider`], [`no_tension_joint`]
+//! and, below, rolling resistance ([`Rolling`], [`rolling_moment`]); [`ContactLaw::evaluate`]
+//! composes the first three in that order.
+//!
 //! Damping `η = 2ζ sqrt(m_eff K)` with the damping ratio ζ. PHYSICS.md derives ζ from a restitution
 //! coefficient with the classical formula `ζ = −ln e / sqrt(π² + ln² e)`, which is exact for a linear
 //! spring–dashpot whose contact ends when the overlap returns to zero. With the no-tension joint the
@@ -235,46 +240,98 @@ pub fn onset_weight(overlap: Real, normal_speed: Real, dt: Real) -> Real {
     }
 }
 
-/// Evaluates the law for one contact (`first`: the contact opened this step), updating the tangential spring `shear` in place.
-///
-/// Returns the normal and tangential force magnitudes `(e_n + d_n, e_s + d_s)` that enter
-/// `F_i = −(e_n + d_n) n − (e_s + d_s) t`, or `None` when the no-tension joint is open.
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-pub fn evaluate(
-    k: ContactKinematics,
-    shear: &mut Real,
-    kn: Real,
-    ks: Real,
-    eta_n: Real,
-    eta_s: Real,
-    mu: Real,
-    dt: Real,
-    first: bool,
-) -> Option<(Real, Real)> {
-    let w = if first {
-        onset_weight(k.overlap, k.normal_speed, dt)
-    } else {
-        1.0
-    };
-    let e_n = kn * k.overlap;
-    let d_n = w * eta_n * k.normal_speed;
-    let mut e_s = *shear + ks * k.tangential_speed * dt;
-    let mut d_s = w * eta_s * k.tangential_speed;
-    let limit = mu * e_n;
-    if e_s.abs() > limit {
-        e_s = limit.copysign(e_s);
-        d_s = 0.0;
-    }
-    *shear = e_s;
-    let normal = e_n + d_n;
-    if normal <= 0.0 {
-        return None;
-    }
-    Some((normal, e_s + d_s))
+/// Sub-model 1, the normal spring–dashpot: `e_n = K_n δ`, `d_n = w η_n v_n` (w: [`onset_weight`]).
+/// Also the tangential spring–dashpot, whose spring is accumulated:
+/// `e_s ← e_s + K_s v_t Δt`, `d_s = w η_s v_t`.
+#[derive(Debug, Clone, Copy)]
+pub struct SpringDashpot {
+    /// Spring constant K (N/m).
+    pub stiffness: Real,
+    /// Dashpot coefficient η = 2ζ sqrt(m_eff K) (N s/m).
+    pub damping: Real,
 }
 
-/// Per-contact inputs of the rolling law.
+impl SpringDashpot {
+    /// Normal spring and dashpot forces `(e_n, d_n)` for overlap `δ` and approach speed `v_n`.
+    #[inline(always)]
+    pub fn normal(&self, overlap: Real, speed: Real, w: Real) -> (Real, Real) {
+        (self.stiffness * overlap, w * self.damping * speed)
+    }
+
+    /// Tangential spring (the stored `spring` advanced by one step of slip speed `v_t`) and dashpot
+    /// forces `(e_s, d_s)`, before the friction slider.
+    #[inline(always)]
+    pub fn tangential(&self, spring: Real, speed: Real, dt: Real, w: Real) -> (Real, Real) {
+        (
+            spring + self.stiffness * speed * dt,
+            w * self.damping * speed,
+        )
+    }
+}
+
+/// Sub-model 2, the Coulomb friction slider: when `|e_s| > limit` (= μ e_n) the spring slips to the
+/// limit, `e_s = μ e_n sign(e_s)`, and the dashpot is off (`d_s = 0`); otherwise both pass unchanged.
+#[inline(always)]
+pub fn friction_slider(e_s: Real, d_s: Real, limit: Real) -> (Real, Real) {
+    if e_s.abs() > limit {
+        (limit.copysign(e_s), 0.0)
+    } else {
+        (e_s, d_s)
+    }
+}
+
+/// Sub-model 3, the no-tension joint: the pair carries the normal force `e_n + d_n` only while it
+/// pushes the grains apart; `None` (no force at all) when `e_n + d_n ≤ 0`.
+#[inline(always)]
+pub fn no_tension_joint(e_n: Real, d_n: Real) -> Option<Real> {
+    let normal = e_n + d_n;
+    (normal > 0.0).then_some(normal)
+}
+
+/// The normal and tangential sub-models of one pair with its friction coefficient; rolling
+/// resistance (sub-model 4) is [`rolling_moment`], applied by the caller to the normal force this
+/// returns.
+#[derive(Debug, Clone, Copy)]
+pub struct ContactLaw {
+    /// Normal spring–dashpot (K_n, η_n).
+    pub normal: SpringDashpot,
+    /// Tangential spring–dashpot (K_s, η_s).
+    pub tangential: SpringDashpot,
+    /// Friction coefficient μ of the slider.
+    pub friction: Real,
+}
+
+impl ContactLaw {
+    /// Evaluates the law for one contact (`first`: the contact opened this step), updating the
+    /// tangential spring `shear` in place (it is stored even when the joint is open).
+    ///
+    /// Returns the normal and tangential force magnitudes `(e_n + d_n, e_s + d_s)` that enter
+    /// `F_i = −(e_n + d_n) n − (e_s + d_s) t`, or `None` when the no-tension joint is open.
+    #[inline(always)]
+    pub fn evaluate(
+        &self,
+        k: ContactKinematics,
+        shear: &mut Real,
+        dt: Real,
+        first: bool,
+    ) -> Option<(Real, Real)> {
+        let w = if first {
+            onset_weight(k.overlap, k.normal_speed, dt)
+        } else {
+            1.0
+        };
+        let (e_n, d_n) = self.normal.normal(k.overlap, k.normal_speed, w);
+        let (e_s, d_s) = self
+            .tangential
+            .tangential(*shear, k.tangential_speed, dt, w);
+        let (e_s, d_s) = friction_slider(e_s, d_s, self.friction * e_n);
+        *shear = e_s;
+        let normal = no_tension_joint(e_n, d_n)?;
+        Some((normal, e_s + d_s))
+    }
+}
+
+/// Sub-model 4, rolling resistance: the per-contact inputs of the rolling law.
 #[derive(Debug, Clone, Copy)]
 pub struct Rolling {
     /// Relative rolling rate ω_r = ω_i − ω_j (rad/s).
@@ -339,6 +396,71 @@ mod tests {
         let above = no_tension_restitution(1.0 + 1e-6).0;
         assert!((below - at).abs() < 1e-5 && (above - at).abs() < 1e-5);
         assert!((no_tension_restitution(0.0).0 - 1.0).abs() < 1e-12);
+    }
+
+    fn law() -> ContactLaw {
+        ContactLaw {
+            normal: SpringDashpot {
+                stiffness: 1e5,
+                damping: 2.0,
+            },
+            tangential: SpringDashpot {
+                stiffness: 5e4,
+                damping: 1.0,
+            },
+            friction: 0.5,
+        }
+    }
+
+    #[test]
+    fn sustained_slip_carries_exactly_mu_times_the_normal_spring_force() {
+        // Coulomb's law: once sliding, |F_t| = μ K_n δ, and the slider stores that limit.
+        let k = ContactKinematics {
+            overlap: 1e-4,
+            normal_speed: 0.0,
+            tangential_speed: 0.3,
+        };
+        let mut shear = 0.0;
+        let mut last = (0.0, 0.0);
+        for _ in 0..1000 {
+            last = law().evaluate(k, &mut shear, 1e-5, false).expect("pushing");
+        }
+        let coulomb = 0.5 * 1e5 * 1e-4;
+        assert!((last.0 - 10.0).abs() < 1e-12, "normal {}", last.0);
+        assert!((last.1 - coulomb).abs() < 1e-12, "tangential {}", last.1);
+        assert_eq!(shear, coulomb);
+    }
+
+    #[test]
+    fn stuck_contact_below_the_limit_carries_spring_plus_dashpot() {
+        // Below μ e_n the tangential force is the accumulated spring K_s v_t Δt plus η_s v_t.
+        let k = ContactKinematics {
+            overlap: 1e-3,
+            normal_speed: 0.0,
+            tangential_speed: 0.01,
+        };
+        let mut shear = 0.0;
+        let (_, ft) = law().evaluate(k, &mut shear, 1e-5, false).unwrap();
+        assert!((shear - 5e4 * 0.01 * 1e-5).abs() < 1e-15);
+        assert!((ft - (shear + 1.0 * 0.01)).abs() < 1e-15);
+    }
+
+    #[test]
+    fn separating_faster_than_the_spring_pushes_opens_the_no_tension_joint() {
+        // K_n δ + η_n v_n ≤ 0 ⇔ v_n ≤ −K_n δ/η_n = −5 m/s here: no force, shear still stored.
+        let at = |v: Real| ContactKinematics {
+            overlap: 1e-4,
+            normal_speed: v,
+            tangential_speed: 0.1,
+        };
+        let mut shear = 0.0;
+        assert!(law()
+            .evaluate(at(-5.001), &mut shear, 1e-5, false)
+            .is_none());
+        assert!(shear != 0.0);
+        assert!(law()
+            .evaluate(at(-4.999), &mut shear, 1e-5, false)
+            .is_some());
     }
 
     #[test]

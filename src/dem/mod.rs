@@ -31,7 +31,7 @@ use crate::coupling::FluidInput;
 use crate::math::{perp, Real, Vector};
 use crate::work::{self, SharedWorkers};
 use broad_phase::NeighborList;
-use contact_law::{ContactKinematics, ContactParameters, Rolling};
+use contact_law::{ContactKinematics, ContactLaw, ContactParameters, Rolling, SpringDashpot};
 use grain_set::GrainSet;
 use wall::WallSet;
 
@@ -593,6 +593,23 @@ impl Law {
             dt,
         }
     }
+
+    /// The law's sub-models for a pair of effective mass m_eff, given `sm` = sqrt(m_eff)
+    /// (η = 2ζ sqrt(K) · sqrt(m_eff)).
+    #[inline(always)]
+    fn law(&self, sm: Real) -> ContactLaw {
+        ContactLaw {
+            normal: SpringDashpot {
+                stiffness: self.kn,
+                damping: self.cn * sm,
+            },
+            tangential: SpringDashpot {
+                stiffness: self.ks,
+                damping: self.cs * sm,
+            },
+            friction: self.mu,
+        }
+    }
 }
 
 /// What the law gives for one listed pair.
@@ -781,17 +798,7 @@ impl Law {
         };
         let first = !*h.touching;
         *h.touching = true;
-        match contact_law::evaluate(
-            kin,
-            h.shear,
-            self.kn,
-            self.ks,
-            self.cn * sm,
-            self.cs * sm,
-            self.mu,
-            self.dt,
-            first,
-        ) {
+        match self.law(sm).evaluate(kin, h.shear, self.dt, first) {
             Some((fnrm, ftan)) => {
                 let f = -fnrm * nrm - ftan * tan;
                 let (rr, ir) = rolling;
@@ -990,17 +997,10 @@ impl Law {
                 tangential_speed: v.dot(&tan),
             };
             let sm = g.mass[i].sqrt();
-            if let Some((fnrm, ftan)) = contact_law::evaluate(
-                kin,
-                &mut shear[l],
-                self.kn,
-                self.ks,
-                self.cn * sm,
-                self.cs * sm,
-                self.mu,
-                self.dt,
-                !touching[l],
-            ) {
+            if let Some((fnrm, ftan)) =
+                self.law(sm)
+                    .evaluate(kin, &mut shear[l], self.dt, !touching[l])
+            {
                 chunk.force[o] += -fnrm * nrm - ftan * tan;
                 chunk.torque[o] -= ri * ftan;
                 if self.rolling && g.inertia[i].is_finite() {

@@ -11,7 +11,7 @@
 //! A partner silent for `step_timeout` seconds stops the node with an error naming it and the last
 //! completed step.
 
-use crate::cosim::driver::{fluid_digest, CoupledError, DemSide};
+use crate::cosim::driver::{fluid_digest, CoupledError, DemDone, DemSide};
 use crate::cosim::fluid_side::FluidSide;
 use crate::cosim::messages::{Finish, FinishReason, FluidSampleSet, GrainStates, CONTRACT_VERSION};
 use crate::cosim::protocol::{
@@ -213,6 +213,19 @@ fn finish_run(link: &mut DemLink, fin: Finish, last: u64) -> Result<(), NodeErro
     }
 }
 
+/// Publishes the simulated time on `/clock` (a lost clock message is only logged).
+fn publish_clock(link: &DemLink, t: f64) {
+    let clock = RosClock {
+        clock: RosTime {
+            sec: t.floor() as i32,
+            nanosec: ((t - t.floor()) * 1e9).round().min(999_999_999.0) as u32,
+        },
+    };
+    if let Err(e) = publish(&link.clock, Topic::Clock, clock) {
+        tracing::warn!("{e}");
+    }
+}
+
 /// Runs the DEM node: fill, handshake, lockstep, finish.
 pub fn run_dem_node(
     s: &Scenario,
@@ -256,13 +269,22 @@ pub fn run_dem_node_watched(
     let mut ended = EndReason::EndTime;
     let mut last = 0;
     let (mut compute_s, mut wait_s) = (0.0, 0.0);
+    let mut fin = None;
     'run: loop {
         let cmds = std::mem::take(&mut pending);
         for c in cmds {
-            match c {
-                DemCommand::PublishStates(k) => {
-                    let states = dem.states(k);
-                    last = k;
+            if let DemCommand::CheckEnd(k) = c {
+                progress(dem.time_of(k), s.run.end_time);
+                publish_clock(&link, dem.time_of(k));
+            }
+            let t = Instant::now();
+            let done = dem.execute(c, &mut de)?;
+            if matches!(c, DemCommand::Advance(_)) {
+                compute_s += t.elapsed().as_secs_f64();
+            }
+            match done {
+                DemDone::Publish(states) => {
+                    last = states.step;
                     let t = Instant::now();
                     let (samples, next) =
                         exchange_step(&mut link, &mut de, &hello, &states, n, stop, watch)?;
@@ -270,51 +292,32 @@ pub fn run_dem_node_watched(
                     if de.is_finished() {
                         break 'run;
                     }
-                    for c2 in next {
-                        match c2 {
-                            DemCommand::Advance(_) => {
-                                let t = Instant::now();
-                                dem.advance(&samples)?;
-                                compute_s += t.elapsed().as_secs_f64();
-                            }
-                            DemCommand::CheckEnd(k) => {
-                                progress(dem.time_of(k), s.run.end_time);
-                                let t = dem.time_of(k);
-                                let clock = RosClock {
-                                    clock: RosTime {
-                                        sec: t.floor() as i32,
-                                        nanosec: ((t - t.floor()) * 1e9).round().min(999_999_999.0)
-                                            as u32,
-                                    },
-                                };
-                                if let Err(e) = publish(&link.clock, Topic::Clock, clock) {
-                                    tracing::warn!("{e}");
-                                }
-                                pending = match dem.check_end() {
-                                    Some(r) => {
-                                        ended = r;
-                                        de.finish(k)
-                                    }
-                                    None => de.continue_after(k),
-                                };
-                            }
-                            DemCommand::PublishStates(_) => {}
-                        }
-                    }
+                    dem.receive(&samples);
+                    pending.extend(next);
                 }
-                DemCommand::Advance(_) | DemCommand::CheckEnd(_) => {}
+                DemDone::Advanced => {}
+                DemDone::Continue(next) => pending.extend(next),
+                DemDone::End {
+                    commands,
+                    finish,
+                    reason,
+                } => {
+                    ended = reason;
+                    fin = Some(finish);
+                    pending.extend(commands);
+                }
             }
         }
         if pending.is_empty() {
             break;
         }
     }
-    let fin = Finish {
+    let fin = fin.unwrap_or(Finish {
         version: CONTRACT_VERSION,
         step: last,
         time: dem.time_of(last),
         reason: ended.into(),
-    };
+    });
     finish_run(&mut link, fin, last)?;
     watch.acknowledged();
     Ok(DemNodeOutcome {

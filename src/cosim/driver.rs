@@ -142,12 +142,47 @@ impl DemSide {
         }
     }
 
-    /// Advances one interval with these samples.
-    pub fn advance(&mut self, s: &FluidSampleSet) -> Result<(), DumpError> {
+    /// Carries out one command of the DEM endpoint ([`DemEndpoint`]): the one entry both the
+    /// in-process driver and the DEM node use, so that they do the same work in the same order.
+    /// `Advance` uses the samples last handed to [`DemSide::receive`]; `CheckEnd` asks `endpoint`
+    /// for the next commands.
+    pub fn execute(
+        &mut self,
+        command: DemCommand,
+        endpoint: &mut DemEndpoint,
+    ) -> Result<DemDone, DumpError> {
+        Ok(match command {
+            DemCommand::PublishStates(k) => DemDone::Publish(Box::new(self.states(k))),
+            DemCommand::Advance(_) => {
+                self.advance()?;
+                DemDone::Advanced
+            }
+            DemCommand::CheckEnd(k) => match self.check_end() {
+                None => DemDone::Continue(endpoint.continue_after(k)),
+                Some(reason) => DemDone::End {
+                    commands: endpoint.finish(k),
+                    finish: Finish {
+                        version: CONTRACT_VERSION,
+                        step: k,
+                        time: self.time_of(k),
+                        reason: reason.into(),
+                    },
+                    reason,
+                },
+            },
+        })
+    }
+
+    /// Takes the fluid samples the endpoint admitted; the next `Advance` holds them fixed.
+    pub fn receive(&mut self, s: &FluidSampleSet) {
         for i in 0..s.u.len() {
             self.samples.velocity[i] = vector(s.u[i], s.w[i]);
             self.samples.density[i] = s.density[i];
         }
+    }
+
+    /// Advances one interval with the samples last received.
+    fn advance(&mut self) -> Result<(), DumpError> {
         let sample_dt = self.dump.scenario().run.sample_interval;
         // The sub-steps on the DEM's workers, handed over once per interval.
         let workers = self.dump.world.workers();
@@ -174,7 +209,7 @@ impl DemSide {
     }
 
     /// After an interval: has the run ended?
-    pub fn check_end(&mut self) -> Option<EndReason> {
+    fn check_end(&mut self) -> Option<EndReason> {
         let r = self.dump.scenario().run.clone();
         let t = self.time_of(self.step);
         if self.dump.world.grains.max_speed() < r.rest_speed {
@@ -217,6 +252,26 @@ impl DemSide {
             digest: format!("{:016x}", self.dump.world.digest()),
         }
     }
+}
+
+/// What [`DemSide::execute`] gives the caller to do.
+#[derive(Debug, Clone, PartialEq)]
+pub enum DemDone {
+    /// `PublishStates`: publish these states.
+    Publish(Box<GrainStates>),
+    /// `Advance`: one interval done.
+    Advanced,
+    /// `CheckEnd`: the run goes on; carry out these commands next.
+    Continue(Vec<DemCommand>),
+    /// `CheckEnd`: the run ends for `reason`; carry out these commands, then send `finish`.
+    End {
+        /// The last commands (publish the final states).
+        commands: Vec<DemCommand>,
+        /// The final message.
+        finish: Finish,
+        /// Why the run ended.
+        reason: EndReason,
+    },
 }
 
 /// Result of a coupled run.
@@ -344,40 +399,39 @@ pub fn run_released_on(
             while !pending.is_empty() {
                 let cmds = std::mem::take(&mut pending);
                 for c in cmds {
-                    match c {
-                        DemCommand::PublishStates(k) => {
-                            let st = dem.states(k);
+                    let advancing = matches!(c, DemCommand::Advance(_));
+                    if let DemCommand::CheckEnd(k) = c {
+                        obs.interval(k, &dem, &fluid);
+                        obs.progress(Progress {
+                            phase: "dump",
+                            time: dem.time_of(k),
+                            end: end_time,
+                        });
+                    }
+                    let t = clock.now();
+                    if advancing {
+                        split.coupling += t - t0;
+                    }
+                    let done = dem.execute(c, &mut de)?;
+                    if advancing {
+                        t0 = clock.now();
+                        split.dem += t0 - t;
+                    }
+                    match done {
+                        DemDone::Publish(st) => {
                             obs.states(&st);
-                            to_fluid = Some(st);
+                            to_fluid = Some(*st);
                         }
-                        DemCommand::Advance(_) => {
-                            let samples = to_dem.take().expect("advance follows samples");
-                            let t = clock.now();
-                            split.coupling += t - t0;
-                            dem.advance(&samples)?;
-                            t0 = clock.now();
-                            split.dem += t0 - t;
-                        }
-                        DemCommand::CheckEnd(k) => {
-                            obs.interval(k, &dem, &fluid);
-                            obs.progress(Progress {
-                                phase: "dump",
-                                time: dem.time_of(k),
-                                end: end_time,
-                            });
-                            pending = match dem.check_end() {
-                                Some(reason) => {
-                                    ended = reason;
-                                    finish = Some(Finish {
-                                        version: CONTRACT_VERSION,
-                                        step: k,
-                                        time: dem.time_of(k),
-                                        reason: reason.into(),
-                                    });
-                                    de.finish(k)
-                                }
-                                None => de.continue_after(k),
-                            };
+                        DemDone::Advanced => {}
+                        DemDone::Continue(next) => pending = next,
+                        DemDone::End {
+                            commands,
+                            finish: f,
+                            reason,
+                        } => {
+                            ended = reason;
+                            finish = Some(f);
+                            pending = commands;
                         }
                     }
                 }
@@ -420,7 +474,11 @@ pub fn run_released_on(
             };
             match de.on_samples(samples.step, || samples.validate(n))? {
                 Outcome::Duplicate(_) => to_dem = None,
-                Outcome::Run(cmds) => pending = cmds,
+                Outcome::Run(cmds) => {
+                    dem.receive(samples);
+                    to_dem = None;
+                    pending = cmds;
+                }
             }
         }
         Ok(())

@@ -122,7 +122,6 @@ impl FluidSide {
         (idx, pts)
     }
 
-    /// Command `Deposit`: density field (density mode) or face accelerations (momentum mode).
     /// Carries out one command of the fluid endpoint ([`super::protocol::FluidEndpoint`]) on the
     /// grain states `s` it was issued for: the one entry both the in-process driver and the fluid
     /// node use, so that they do the same work in the same order. Returns the samples to publish

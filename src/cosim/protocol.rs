@@ -180,7 +180,7 @@ pub enum Outcome<C> {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct StepGate {
     /// The step awaited next.
-    pub awaiting: u64,
+    awaiting: u64,
     finished: bool,
 }
 
@@ -232,7 +232,7 @@ impl StepGate {
 #[derive(Debug, Clone, PartialEq)]
 pub struct DemEndpoint {
     /// Samples of `gate.awaiting` are awaited next.
-    pub gate: StepGate,
+    gate: StepGate,
 }
 
 impl Default for DemEndpoint {
@@ -310,7 +310,7 @@ pub struct FluidEndpoint {
     /// Exchange variant.
     pub exchange: Exchange,
     /// Grain states of `gate.awaiting` are awaited next.
-    pub gate: StepGate,
+    gate: StepGate,
 }
 
 impl FluidEndpoint {
@@ -359,6 +359,11 @@ impl FluidEndpoint {
     /// True once finished.
     pub fn is_finished(&self) -> bool {
         self.gate.finished
+    }
+
+    /// The step whose grain states are awaited next.
+    pub fn awaiting(&self) -> u64 {
+        self.gate.awaiting
     }
 }
 

@@ -145,7 +145,7 @@ fn exchange_step(
                 time: states.time,
                 reason: FinishReason::Aborted,
             };
-            publish(&link.finish, Topic::Finish, fin.into())?;
+            publish(&link.finish, Topic::Finish, fin)?;
             return Err(NodeError::Interrupted(states.step));
         }
         publish(&link.states, Topic::GrainStates, states.clone())?;
@@ -194,7 +194,7 @@ fn exchange_step(
 fn finish_run(link: &mut DemLink, fin: Finish, last: u64) -> Result<(), NodeError> {
     let start = Instant::now();
     loop {
-        publish(&link.finish, Topic::Finish, fin.into())?;
+        publish(&link.finish, Topic::Finish, fin)?;
         let until = Instant::now() + Duration::from_millis(100);
         while let Some(h) = link.hello_in.take_until(until) {
             if Role::of(&h) == Some(Role::FluidDone) {
@@ -362,7 +362,7 @@ pub fn run_fluid_node(
         }
         if let Some(f) = link.finish.take_until(Instant::now()) {
             fe.on_finish(f.version)?;
-            if f.reason == 2 {
+            if f.reason == FinishReason::Aborted {
                 return Err(NodeError::Aborted(f.step));
             }
             for _ in 0..5 {

@@ -166,8 +166,6 @@ impl TransportConfig {
     }
 }
 
-pub use crate::cosim::messages::FinishWire;
-
 fn qos() -> QosProfile {
     QosProfile::publisher_default()
         .reliability_reliable(WhenFull::Wait(Duration::from_secs(2)))
@@ -319,7 +317,7 @@ pub struct DemLink {
     /// `<ns>/fluid_samples`.
     pub samples: Inbox<FluidSampleSet>,
     /// `<ns>/finish`.
-    pub finish: Publisher<FinishWire>,
+    pub finish: Publisher<Finish>,
     /// `/clock` (`rosgraph_msgs/msg/Clock`, global, not namespaced), the simulated time.
     pub clock: Publisher<crate::cosim::messages::RosClock>,
     /// Endpoint (declared last: readers and writers drop before their participant).
@@ -339,7 +337,7 @@ pub struct FluidLink {
     /// `<ns>/fluid_field`, every `field_every` steps.
     pub field: Publisher<crate::cosim::messages::FluidField>,
     /// `<ns>/finish`.
-    pub finish: Inbox<FinishWire>,
+    pub finish: Inbox<Finish>,
     /// Endpoint (declared last: readers and writers drop before their participant).
     pub endpoint: Endpoint,
 }
@@ -441,7 +439,7 @@ pub struct RecorderLink {
     states: Subscription<GrainStates>,
     samples: Subscription<FluidSampleSet>,
     field: Subscription<crate::cosim::messages::FluidField>,
-    finish: Subscription<FinishWire>,
+    finish: Subscription<Finish>,
     clock: Subscription<crate::cosim::messages::RosClock>,
     poll: Option<(rustdds::mio1::Poll, rustdds::mio1::Events)>,
     /// Endpoint (declared last: readers and writers drop before their participant).
@@ -532,13 +530,7 @@ impl RecorderLink {
                 take!(self.states, |m| Some(Recorded::GrainStates(m)));
                 take!(self.samples, |m| Some(Recorded::FluidSamples(m)));
                 take!(self.field, |m| Some(Recorded::FluidField(m)));
-                take!(self.finish, |m: FinishWire| match Finish::try_from(m) {
-                    Ok(f) => Some(Recorded::Finish(f)),
-                    Err(r) => {
-                        tracing::warn!("finish message with unknown reason {r} not recorded");
-                        None
-                    }
-                });
+                take!(self.finish, |m| Some(Recorded::Finish(m)));
                 take!(self.clock, |m| Some(Recorded::Clock(m)));
                 if n == before {
                     break;

@@ -4,9 +4,9 @@
 //! refused with a reason, never a panic.
 
 use dumpsim::cosim::messages::{
-    Finish, FinishReason, FinishWire, FluidField, FluidSampleSet, GrainStates, Hello,
-    CONTRACT_VERSION,
+    Finish, FinishReason, FluidField, FluidSampleSet, GrainStates, Hello, CONTRACT_VERSION,
 };
+use dumpsim::cosim::topics::Topic;
 use dumpsim::cosim::wire::{parse_msg, WireError, WireMessage};
 
 fn check<T: WireMessage>(file: &str) {
@@ -45,6 +45,22 @@ fn rust_mirrors_match_the_msg_files_field_by_field() {
             "Hello.msg"
         ]
     );
+}
+
+#[test]
+fn every_recorded_schema_declares_the_fields_its_codec_writes() {
+    // The schema a recording carries (the main definition, before its dependencies) against the
+    // field table the encoder and decoder are derived from; this covers rosgraph_msgs/Clock too.
+    for topic in Topic::ALL {
+        let text = topic.schema_text();
+        let main = text.split("\n=====").next().unwrap();
+        let ours: Vec<(String, String)> = topic
+            .fields()
+            .iter()
+            .map(|(t, n)| (t.to_string(), n.to_string()))
+            .collect();
+        assert_eq!(parse_msg(main), ours, "{}", topic.type_name());
+    }
 }
 
 #[test]
@@ -191,31 +207,41 @@ fn every_message_type_round_trips_and_gives_the_same_bytes_by_the_serde_route() 
         grains: 7,
         interval: 0.005,
     });
-    // Finish travels as its wire form (the reason as a code).
+    // Finish: the reason travels as its code, by both routes.
     for reason in [
         FinishReason::Rest,
         FinishReason::EndTime,
         FinishReason::Aborted,
     ] {
-        let f = Finish {
+        serde_route_gives_our_bytes(&Finish {
             version: CONTRACT_VERSION,
             step: 99,
             time: 0.495,
             reason,
-        };
-        assert_eq!(Finish::from_cdr(&f.to_cdr()).unwrap(), f);
-        let wire = FinishWire::from(f);
-        let serde_bytes = cdr_encoding::to_vec::<_, byteorder::LittleEndian>(&wire).unwrap();
-        assert_eq!(serde_bytes, f.to_cdr()[4..].to_vec(), "{reason:?}");
-        assert_eq!(Finish::try_from(wire), Ok(f));
+        });
     }
+    // A code the contract does not define is refused by both routes, and named.
+    let mut bad = Finish {
+        version: 1,
+        step: 0,
+        time: 0.0,
+        reason: FinishReason::Rest,
+    }
+    .to_cdr();
+    *bad.last_mut().unwrap() = 9;
     assert_eq!(
-        Finish::try_from(FinishWire {
-            version: 1,
-            step: 0,
-            time: 0.0,
-            reason: 9
-        }),
-        Err(9)
+        Finish::from_cdr(&bad),
+        Err(WireError::BadValue {
+            field: "reason",
+            value: 9
+        })
+    );
+    let serde_err = cdr_encoding::from_bytes::<Finish, byteorder::LittleEndian>(&bad[4..])
+        .expect_err("code 9 is not a reason");
+    assert!(
+        serde_err
+            .to_string()
+            .contains("unknown finish reason code 9"),
+        "{serde_err}"
     );
 }

@@ -1,106 +1,115 @@
 //! What crosses between the DEM and the fluid each coupling step (PHYSICS.md §3): flat arrays in
 //! grain order, every message with the contract version, the step index and the simulated time.
 
+use super::wire::wire_message;
 use crate::math::Real;
 
 /// Version of the exchange contract; a peer speaking another one is refused.
 pub const CONTRACT_VERSION: u32 = 1;
 
-/// Grain states at the end of coupling interval `step` (t = step · Δt_f).
-#[derive(Debug, Clone, PartialEq, Default, serde::Serialize, serde::Deserialize)]
-pub struct GrainStates {
-    /// Contract version.
-    pub version: u32,
-    /// Coupling step index.
-    pub step: u64,
-    /// Simulated time (s).
-    pub time: Real,
-    /// Stable grain ids.
-    pub ids: Vec<u32>,
-    /// Centre x (m).
-    pub x: Vec<Real>,
-    /// Centre z (m).
-    pub z: Vec<Real>,
-    /// Velocity x (m/s).
-    pub vx: Vec<Real>,
-    /// Velocity z (m/s).
-    pub vz: Vec<Real>,
-    /// Angular velocity (rad/s, anticlockwise).
-    pub omega: Vec<Real>,
-    /// Diameter (m).
-    pub diameter: Vec<Real>,
-    /// Material density (kg/m³).
-    pub density: Vec<Real>,
-    /// Fluid force on each grain averaged over the interval that ended, x (N).
-    pub fluid_fx: Vec<Real>,
-    /// Same, z (N).
-    pub fluid_fz: Vec<Real>,
-    /// Vertical contact force on each grain averaged over the interval that ended (N): how much of
-    /// its weight rests on other grains and walls.
-    pub contact_fz: Vec<Real>,
+wire_message! {
+    /// Grain states at the end of coupling interval `step` (t = step · Δt_f).
+    #[derive(Debug, Clone, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+    pub struct GrainStates: "dumpsim_msgs/msg/GrainStates" {
+        /// Contract version.
+        pub version: u32,
+        /// Coupling step index.
+        pub step: u64,
+        /// Simulated time (s).
+        pub time: Real,
+        /// Stable grain ids.
+        pub ids: Vec<u32>,
+        /// Centre x (m).
+        pub x: Vec<Real>,
+        /// Centre z (m).
+        pub z: Vec<Real>,
+        /// Velocity x (m/s).
+        pub vx: Vec<Real>,
+        /// Velocity z (m/s).
+        pub vz: Vec<Real>,
+        /// Angular velocity (rad/s, anticlockwise).
+        pub omega: Vec<Real>,
+        /// Diameter (m).
+        pub diameter: Vec<Real>,
+        /// Material density (kg/m³).
+        pub density: Vec<Real>,
+        /// Fluid force on each grain averaged over the interval that ended, x (N).
+        pub fluid_fx: Vec<Real>,
+        /// Same, z (N).
+        pub fluid_fz: Vec<Real>,
+        /// Vertical contact force on each grain averaged over the interval that ended (N): how much of
+        /// its weight rests on other grains and walls.
+        pub contact_fz: Vec<Real>,
+    }
 }
 
-/// Fluid velocity and mixture density at each grain, same order as the grain states of `step`.
-#[derive(Debug, Clone, PartialEq, Default, serde::Serialize, serde::Deserialize)]
-pub struct FluidSampleSet {
-    /// Contract version.
-    pub version: u32,
-    /// Coupling step index.
-    pub step: u64,
-    /// Simulated time (s).
-    pub time: Real,
-    /// Fluid velocity x at each grain (m/s).
-    pub u: Vec<Real>,
-    /// Fluid velocity z at each grain (m/s).
-    pub w: Vec<Real>,
-    /// Mixture density at each grain (kg/m³).
-    pub density: Vec<Real>,
+wire_message! {
+    /// Fluid velocity and mixture density at each grain, same order as the grain states of `step`.
+    #[derive(Debug, Clone, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+    pub struct FluidSampleSet: "dumpsim_msgs/msg/FluidSamples" {
+        /// Contract version.
+        pub version: u32,
+        /// Coupling step index.
+        pub step: u64,
+        /// Simulated time (s).
+        pub time: Real,
+        /// Fluid velocity x at each grain (m/s).
+        pub u: Vec<Real>,
+        /// Fluid velocity z at each grain (m/s).
+        pub w: Vec<Real>,
+        /// Mixture density at each grain (kg/m³).
+        pub density: Vec<Real>,
+    }
 }
 
-/// The fluid field on the MAC grid (`dumpsim_msgs/msg/FluidField`), published at a lower rate for
-/// recording and viewing: u on vertical faces ((nx+1)·nz), w on horizontal faces (nx·(nz+1)),
-/// pressure and mixture density at cell centres (nx·nz), all row-major with x fastest.
-#[derive(Debug, Clone, PartialEq, Default, serde::Serialize, serde::Deserialize)]
-pub struct FluidField {
-    /// Contract version.
-    pub version: u32,
-    /// Coupling step index.
-    pub step: u64,
-    /// Simulated time (s).
-    pub time: Real,
-    /// Cells along x.
-    pub nx: u32,
-    /// Cells along z.
-    pub nz: u32,
-    /// Cell width (m).
-    pub dx: Real,
-    /// Cell height (m).
-    pub dz: Real,
-    /// Horizontal velocity on u faces (m/s).
-    pub u: Vec<Real>,
-    /// Vertical velocity on w faces (m/s).
-    pub w: Vec<Real>,
-    /// Pressure relative to hydrostatic (Pa).
-    pub pressure: Vec<Real>,
-    /// Mixture density (kg/m³).
-    pub density: Vec<Real>,
+wire_message! {
+    /// The fluid field on the MAC grid (`dumpsim_msgs/msg/FluidField`), published at a lower rate for
+    /// recording and viewing: u on vertical faces ((nx+1)·nz), w on horizontal faces (nx·(nz+1)),
+    /// pressure and mixture density at cell centres (nx·nz), all row-major with x fastest.
+    #[derive(Debug, Clone, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+    pub struct FluidField: "dumpsim_msgs/msg/FluidField" {
+        /// Contract version.
+        pub version: u32,
+        /// Coupling step index.
+        pub step: u64,
+        /// Simulated time (s).
+        pub time: Real,
+        /// Cells along x.
+        pub nx: u32,
+        /// Cells along z.
+        pub nz: u32,
+        /// Cell width (m).
+        pub dx: Real,
+        /// Cell height (m).
+        pub dz: Real,
+        /// Horizontal velocity on u faces (m/s).
+        pub u: Vec<Real>,
+        /// Vertical velocity on w faces (m/s).
+        pub w: Vec<Real>,
+        /// Pressure relative to hydrostatic (Pa).
+        pub pressure: Vec<Real>,
+        /// Mixture density (kg/m³).
+        pub density: Vec<Real>,
+    }
 }
 
-/// The handshake message (`dumpsim_msgs/msg/Hello`).
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct Hello {
-    /// Contract version.
-    pub version: u32,
-    /// "dem", "fluid", or "fluid-done" (the fluid's acknowledgement of the final message).
-    pub role: String,
-    /// Scenario name.
-    pub scenario: String,
-    /// FNV-1a digest of the scenario both sides run.
-    pub scenario_digest: u64,
-    /// Grains (from the DEM).
-    pub grains: u32,
-    /// Coupling interval (s).
-    pub interval: f64,
+wire_message! {
+    /// The handshake message (`dumpsim_msgs/msg/Hello`).
+    #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+    pub struct Hello: "dumpsim_msgs/msg/Hello" {
+        /// Contract version.
+        pub version: u32,
+        /// "dem", "fluid", or "fluid-done" (the fluid's acknowledgement of the final message).
+        pub role: String,
+        /// Scenario name.
+        pub scenario: String,
+        /// FNV-1a digest of the scenario both sides run.
+        pub scenario_digest: u64,
+        /// Grains (from the DEM).
+        pub grains: u32,
+        /// Coupling interval (s).
+        pub interval: f64,
+    }
 }
 
 impl Hello {
@@ -126,15 +135,19 @@ pub struct RosTime {
     pub nanosec: u32,
 }
 
-/// `rosgraph_msgs/msg/Clock`: the simulated time, for ROS tools with `use_sim_time`.
-#[derive(Debug, Clone, Copy, serde::Serialize, serde::Deserialize, PartialEq)]
-pub struct RosClock {
-    /// Simulated time.
-    pub clock: RosTime,
+wire_message! {
+    /// `rosgraph_msgs/msg/Clock`: the simulated time, for ROS tools with `use_sim_time`.
+    #[derive(Debug, Clone, Copy, serde::Serialize, serde::Deserialize, PartialEq)]
+    pub struct RosClock: "rosgraph_msgs/msg/Clock" {
+        /// Simulated time.
+        pub clock: RosTime,
+    }
 }
 
-/// Why a run ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// Why a run ended. On the wire its `u8` code (serde through [`FinishReason::code`] and
+/// [`FinishReason::from_code`], so an unknown code fails to deserialise).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(into = "u8", try_from = "u8")]
 pub enum FinishReason {
     /// Every grain at rest.
     Rest,
@@ -156,9 +169,25 @@ impl From<crate::scenario::barge::EndReason> for FinishReason {
     }
 }
 
+impl From<FinishReason> for u8 {
+    fn from(r: FinishReason) -> u8 {
+        r.code()
+    }
+}
+
+impl TryFrom<u8> for FinishReason {
+    type Error = String;
+    /// Fails for a code the contract does not define, naming it.
+    fn try_from(code: u8) -> Result<Self, String> {
+        FinishReason::from_code(code).ok_or_else(|| {
+            format!("unknown finish reason code {code} (0 rest, 1 end time, 2 aborted)")
+        })
+    }
+}
+
 impl FinishReason {
     /// The `reason` codes of `Finish.msg`: 0 rest, 1 end time, 2 aborted. The only place they are
-    /// spelled; the CDR codec and the DDS wire form both go through [`FinishReason::code`] and
+    /// spelled; the CDR codec and the serde form both go through [`FinishReason::code`] and
     /// [`FinishReason::from_code`].
     const CODES: [(u8, FinishReason); 3] = [
         (0, FinishReason::Rest),
@@ -183,54 +212,18 @@ impl FinishReason {
     }
 }
 
-/// The explicit end of a run, sent by the DEM after its last grain states.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Finish {
-    /// Contract version.
-    pub version: u32,
-    /// Last coupling step.
-    pub step: u64,
-    /// Simulated time (s).
-    pub time: Real,
-    /// Why.
-    pub reason: FinishReason,
-}
-
-/// The wire form of [`Finish`] as the serde mirror that ros2-client serialises
-/// (`dumpsim_msgs/msg/Finish`: the reason as its `u8` code).
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct FinishWire {
-    /// Contract version.
-    pub version: u32,
-    /// Last coupling step.
-    pub step: u64,
-    /// Simulated time (s).
-    pub time: f64,
-    /// [`FinishReason::code`].
-    pub reason: u8,
-}
-
-impl From<Finish> for FinishWire {
-    fn from(f: Finish) -> Self {
-        Self {
-            version: f.version,
-            step: f.step,
-            time: f.time,
-            reason: f.reason.code(),
-        }
-    }
-}
-
-impl TryFrom<FinishWire> for Finish {
-    type Error = u8;
-    /// Fails with the unknown reason code.
-    fn try_from(f: FinishWire) -> Result<Self, u8> {
-        Ok(Finish {
-            version: f.version,
-            step: f.step,
-            time: f.time,
-            reason: FinishReason::from_code(f.reason).ok_or(f.reason)?,
-        })
+wire_message! {
+    /// The explicit end of a run, sent by the DEM after its last grain states.
+    #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+    pub struct Finish: "dumpsim_msgs/msg/Finish" {
+        /// Contract version.
+        pub version: u32,
+        /// Last coupling step.
+        pub step: u64,
+        /// Simulated time (s).
+        pub time: Real,
+        /// Why.
+        pub reason: FinishReason,
     }
 }
 

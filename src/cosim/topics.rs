@@ -100,6 +100,18 @@ impl Topic {
         }
     }
 
+    /// The message's field table (type, name), as [`WireMessage::FIELDS`] derives it.
+    pub fn fields(self) -> &'static [(&'static str, &'static str)] {
+        match self {
+            Topic::Hello => Hello::FIELDS,
+            Topic::GrainStates => GrainStates::FIELDS,
+            Topic::FluidSamples => FluidSampleSet::FIELDS,
+            Topic::FluidField => FluidField::FIELDS,
+            Topic::Finish => Finish::FIELDS,
+            Topic::Clock => RosClock::FIELDS,
+        }
+    }
+
     /// The topic of a type name.
     pub fn from_type_name(name: &str) -> Option<Topic> {
         Topic::ALL.into_iter().find(|k| k.type_name() == name)

@@ -7,12 +7,12 @@
 //! element count followed by the elements; a string is a `uint32` length including the terminating
 //! NUL, the bytes and the NUL (OMG CDR, DDS-XTypes 1.3 §7.4 "XCDR1").
 //!
-//! Every Rust mirror lists its fields ([`WireMessage::FIELDS`]); a test checks them against the
-//! `.msg` files name by name and type by type, since CDR is positional and a mismatch is silent.
+//! Every message struct is declared once, through [`wire_message!`], which derives from its field
+//! list the `.msg` table ([`WireMessage::FIELDS`]), the encoder and the decoder; a test checks the
+//! table against the `.msg` files name by name and type by type, since CDR is positional and a
+//! mismatch is silent.
 
-use super::messages::{
-    Finish, FinishReason, FluidField, FluidSampleSet, GrainStates, Hello, RosClock, RosTime,
-};
+use super::messages::{FinishReason, RosTime};
 use crate::math::Real;
 
 /// CDR encapsulation header: CDR_LE, options 0.
@@ -171,7 +171,7 @@ impl<'a> CdrReader<'a> {
         let b = self.take(f, 4, 4)?;
         Ok(u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
     }
-    /// `uint64`.
+    /// `int32`.
     pub fn i32(&mut self, f: &'static str) -> Result<i32, WireError> {
         Ok(self.u32(f)? as i32)
     }
@@ -221,260 +221,155 @@ impl<'a> CdrReader<'a> {
     }
 }
 
+/// A value that CDR lays out in place: a primitive, a string, a sequence or a nested struct.
+pub trait CdrField: Sized {
+    /// Its type as a `.msg` file spells it.
+    const ROS_TYPE: &'static str;
+    /// Appends the value.
+    fn write(&self, w: &mut CdrWriter);
+    /// Reads the value of field `field` (named in errors).
+    fn read(r: &mut CdrReader<'_>, field: &'static str) -> Result<Self, WireError>;
+}
+
+macro_rules! cdr_primitive {
+    ($($t:ty, $ros:literal, $put:ident, $get:ident;)*) => {$(
+        impl CdrField for $t {
+            const ROS_TYPE: &'static str = $ros;
+            fn write(&self, w: &mut CdrWriter) {
+                w.$put(*self);
+            }
+            fn read(r: &mut CdrReader<'_>, field: &'static str) -> Result<Self, WireError> {
+                r.$get(field)
+            }
+        }
+    )*};
+}
+
+cdr_primitive! {
+    u8, "uint8", u8, u8;
+    u32, "uint32", u32, u32;
+    i32, "int32", i32, i32;
+    u64, "uint64", u64, u64;
+    f64, "float64", f64, f64;
+}
+
+impl CdrField for String {
+    const ROS_TYPE: &'static str = "string";
+    fn write(&self, w: &mut CdrWriter) {
+        w.string(self);
+    }
+    fn read(r: &mut CdrReader<'_>, field: &'static str) -> Result<Self, WireError> {
+        r.string(field)
+    }
+}
+
+impl CdrField for Vec<u32> {
+    const ROS_TYPE: &'static str = "uint32[]";
+    fn write(&self, w: &mut CdrWriter) {
+        w.seq_u32(self);
+    }
+    fn read(r: &mut CdrReader<'_>, field: &'static str) -> Result<Self, WireError> {
+        r.seq_u32(field)
+    }
+}
+
+impl CdrField for Vec<Real> {
+    const ROS_TYPE: &'static str = "float64[]";
+    fn write(&self, w: &mut CdrWriter) {
+        w.seq_f64(self);
+    }
+    fn read(r: &mut CdrReader<'_>, field: &'static str) -> Result<Self, WireError> {
+        r.seq_f64(field)
+    }
+}
+
+impl CdrField for FinishReason {
+    const ROS_TYPE: &'static str = "uint8";
+    fn write(&self, w: &mut CdrWriter) {
+        w.u8(self.code());
+    }
+    fn read(r: &mut CdrReader<'_>, field: &'static str) -> Result<Self, WireError> {
+        let code = r.u8(field)?;
+        FinishReason::from_code(code).ok_or(WireError::BadValue {
+            field,
+            value: code as u64,
+        })
+    }
+}
+
+impl CdrField for RosTime {
+    const ROS_TYPE: &'static str = "builtin_interfaces/Time";
+    fn write(&self, w: &mut CdrWriter) {
+        w.i32(self.sec);
+        w.u32(self.nanosec);
+    }
+    fn read(r: &mut CdrReader<'_>, _field: &'static str) -> Result<Self, WireError> {
+        Ok(RosTime {
+            sec: r.i32("sec")?,
+            nanosec: r.u32("nanosec")?,
+        })
+    }
+}
+
 /// A message with its ROS 2 type, its field list and its CDR form.
 pub trait WireMessage: Sized {
     /// ROS 2 type name, `pkg/msg/Type`.
     const TYPE_NAME: &'static str;
     /// (ROS type, field name) in declaration order, as in the `.msg` file.
     const FIELDS: &'static [(&'static str, &'static str)];
+    /// Appends the fields in declaration order.
+    fn write_fields(&self, w: &mut CdrWriter);
+    /// Reads the fields in declaration order.
+    fn read_fields(r: &mut CdrReader<'_>) -> Result<Self, WireError>;
     /// CDR bytes with the encapsulation header.
-    fn to_cdr(&self) -> Vec<u8>;
-    /// Decodes CDR bytes with the encapsulation header.
-    fn from_cdr(bytes: &[u8]) -> Result<Self, WireError>;
-}
-
-impl WireMessage for GrainStates {
-    const TYPE_NAME: &'static str = "dumpsim_msgs/msg/GrainStates";
-    const FIELDS: &'static [(&'static str, &'static str)] = &[
-        ("uint32", "version"),
-        ("uint64", "step"),
-        ("float64", "time"),
-        ("uint32[]", "ids"),
-        ("float64[]", "x"),
-        ("float64[]", "z"),
-        ("float64[]", "vx"),
-        ("float64[]", "vz"),
-        ("float64[]", "omega"),
-        ("float64[]", "diameter"),
-        ("float64[]", "density"),
-        ("float64[]", "fluid_fx"),
-        ("float64[]", "fluid_fz"),
-        ("float64[]", "contact_fz"),
-    ];
     fn to_cdr(&self) -> Vec<u8> {
         let mut w = CdrWriter::new();
-        w.u32(self.version);
-        w.u64(self.step);
-        w.f64(self.time);
-        w.seq_u32(&self.ids);
-        for a in [
-            &self.x,
-            &self.z,
-            &self.vx,
-            &self.vz,
-            &self.omega,
-            &self.diameter,
-            &self.density,
-            &self.fluid_fx,
-            &self.fluid_fz,
-            &self.contact_fz,
-        ] {
-            w.seq_f64(a);
+        self.write_fields(&mut w);
+        w.finish()
+    }
+    /// Decodes CDR bytes with the encapsulation header; refuses bytes left over.
+    fn from_cdr(bytes: &[u8]) -> Result<Self, WireError> {
+        let mut r = CdrReader::new(bytes)?;
+        let m = Self::read_fields(&mut r)?;
+        r.end()?;
+        Ok(m)
+    }
+}
+
+/// Declares a message struct and derives its [`WireMessage`] from the one field list: the `.msg`
+/// field table (`FIELDS`, each type from its Rust type's [`CdrField::ROS_TYPE`]), the encoder and
+/// the bounds-checked decoder. Serde derives on the same struct give the route ros2-client uses.
+macro_rules! wire_message {
+    (
+        $(#[$meta:meta])*
+        pub struct $name:ident : $ros:literal {
+            $( $(#[$fmeta:meta])* pub $field:ident : $ty:ty ),* $(,)?
         }
-        w.finish()
-    }
-    fn from_cdr(bytes: &[u8]) -> Result<Self, WireError> {
-        let mut r = CdrReader::new(bytes)?;
-        let m = GrainStates {
-            version: r.u32("version")?,
-            step: r.u64("step")?,
-            time: r.f64("time")?,
-            ids: r.seq_u32("ids")?,
-            x: r.seq_f64("x")?,
-            z: r.seq_f64("z")?,
-            vx: r.seq_f64("vx")?,
-            vz: r.seq_f64("vz")?,
-            omega: r.seq_f64("omega")?,
-            diameter: r.seq_f64("diameter")?,
-            density: r.seq_f64("density")?,
-            fluid_fx: r.seq_f64("fluid_fx")?,
-            fluid_fz: r.seq_f64("fluid_fz")?,
-            contact_fz: r.seq_f64("contact_fz")?,
-        };
-        r.end()?;
-        Ok(m)
-    }
-}
-
-impl WireMessage for FluidSampleSet {
-    const TYPE_NAME: &'static str = "dumpsim_msgs/msg/FluidSamples";
-    const FIELDS: &'static [(&'static str, &'static str)] = &[
-        ("uint32", "version"),
-        ("uint64", "step"),
-        ("float64", "time"),
-        ("float64[]", "u"),
-        ("float64[]", "w"),
-        ("float64[]", "density"),
-    ];
-    fn to_cdr(&self) -> Vec<u8> {
-        let mut w = CdrWriter::new();
-        w.u32(self.version);
-        w.u64(self.step);
-        w.f64(self.time);
-        w.seq_f64(&self.u);
-        w.seq_f64(&self.w);
-        w.seq_f64(&self.density);
-        w.finish()
-    }
-    fn from_cdr(bytes: &[u8]) -> Result<Self, WireError> {
-        let mut r = CdrReader::new(bytes)?;
-        let m = FluidSampleSet {
-            version: r.u32("version")?,
-            step: r.u64("step")?,
-            time: r.f64("time")?,
-            u: r.seq_f64("u")?,
-            w: r.seq_f64("w")?,
-            density: r.seq_f64("density")?,
-        };
-        r.end()?;
-        Ok(m)
-    }
-}
-
-impl WireMessage for FluidField {
-    const TYPE_NAME: &'static str = "dumpsim_msgs/msg/FluidField";
-    const FIELDS: &'static [(&'static str, &'static str)] = &[
-        ("uint32", "version"),
-        ("uint64", "step"),
-        ("float64", "time"),
-        ("uint32", "nx"),
-        ("uint32", "nz"),
-        ("float64", "dx"),
-        ("float64", "dz"),
-        ("float64[]", "u"),
-        ("float64[]", "w"),
-        ("float64[]", "pressure"),
-        ("float64[]", "density"),
-    ];
-    fn to_cdr(&self) -> Vec<u8> {
-        let mut w = CdrWriter::new();
-        w.u32(self.version);
-        w.u64(self.step);
-        w.f64(self.time);
-        w.u32(self.nx);
-        w.u32(self.nz);
-        w.f64(self.dx);
-        w.f64(self.dz);
-        for a in [&self.u, &self.w, &self.pressure, &self.density] {
-            w.seq_f64(a);
+    ) => {
+        $(#[$meta])*
+        pub struct $name {
+            $( $(#[$fmeta])* pub $field: $ty ),*
         }
-        w.finish()
-    }
-    fn from_cdr(bytes: &[u8]) -> Result<Self, WireError> {
-        let mut r = CdrReader::new(bytes)?;
-        let m = FluidField {
-            version: r.u32("version")?,
-            step: r.u64("step")?,
-            time: r.f64("time")?,
-            nx: r.u32("nx")?,
-            nz: r.u32("nz")?,
-            dx: r.f64("dx")?,
-            dz: r.f64("dz")?,
-            u: r.seq_f64("u")?,
-            w: r.seq_f64("w")?,
-            pressure: r.seq_f64("pressure")?,
-            density: r.seq_f64("density")?,
-        };
-        r.end()?;
-        Ok(m)
-    }
-}
 
-impl WireMessage for Finish {
-    const TYPE_NAME: &'static str = "dumpsim_msgs/msg/Finish";
-    const FIELDS: &'static [(&'static str, &'static str)] = &[
-        ("uint32", "version"),
-        ("uint64", "step"),
-        ("float64", "time"),
-        ("uint8", "reason"),
-    ];
-    fn to_cdr(&self) -> Vec<u8> {
-        let mut w = CdrWriter::new();
-        w.u32(self.version);
-        w.u64(self.step);
-        w.f64(self.time);
-        w.u8(self.reason.code());
-        w.finish()
-    }
-    fn from_cdr(bytes: &[u8]) -> Result<Self, WireError> {
-        let mut r = CdrReader::new(bytes)?;
-        let version = r.u32("version")?;
-        let step = r.u64("step")?;
-        let time = r.f64("time")?;
-        let code = r.u8("reason")?;
-        let reason = FinishReason::from_code(code).ok_or(WireError::BadValue {
-            field: "reason",
-            value: code as u64,
-        })?;
-        r.end()?;
-        Ok(Finish {
-            version,
-            step,
-            time,
-            reason,
-        })
-    }
+        impl $crate::cosim::wire::WireMessage for $name {
+            const TYPE_NAME: &'static str = $ros;
+            const FIELDS: &'static [(&'static str, &'static str)] = &[
+                $( (<$ty as $crate::cosim::wire::CdrField>::ROS_TYPE, stringify!($field)) ),*
+            ];
+            fn write_fields(&self, w: &mut $crate::cosim::wire::CdrWriter) {
+                $( $crate::cosim::wire::CdrField::write(&self.$field, w); )*
+            }
+            fn read_fields(
+                r: &mut $crate::cosim::wire::CdrReader<'_>,
+            ) -> Result<Self, $crate::cosim::wire::WireError> {
+                Ok(Self {
+                    $( $field: $crate::cosim::wire::CdrField::read(r, stringify!($field))? ),*
+                })
+            }
+        }
+    };
 }
-
-impl WireMessage for Hello {
-    const TYPE_NAME: &'static str = "dumpsim_msgs/msg/Hello";
-    const FIELDS: &'static [(&'static str, &'static str)] = &[
-        ("uint32", "version"),
-        ("string", "role"),
-        ("string", "scenario"),
-        ("uint64", "scenario_digest"),
-        ("uint32", "grains"),
-        ("float64", "interval"),
-    ];
-    fn to_cdr(&self) -> Vec<u8> {
-        let mut w = CdrWriter::new();
-        w.u32(self.version);
-        w.string(&self.role);
-        w.string(&self.scenario);
-        w.u64(self.scenario_digest);
-        w.u32(self.grains);
-        w.f64(self.interval);
-        w.finish()
-    }
-    fn from_cdr(bytes: &[u8]) -> Result<Self, WireError> {
-        let mut r = CdrReader::new(bytes)?;
-        let m = Hello {
-            version: r.u32("version")?,
-            role: r.string("role")?,
-            scenario: r.string("scenario")?,
-            scenario_digest: r.u64("scenario_digest")?,
-            grains: r.u32("grains")?,
-            interval: r.f64("interval")?,
-        };
-        r.end()?;
-        Ok(m)
-    }
-}
-
-impl WireMessage for RosClock {
-    const TYPE_NAME: &'static str = "rosgraph_msgs/msg/Clock";
-    // The nested `builtin_interfaces/Time clock` flattened: CDR lays out a nested struct's fields
-    // in place.
-    const FIELDS: &'static [(&'static str, &'static str)] =
-        &[("int32", "clock.sec"), ("uint32", "clock.nanosec")];
-    fn to_cdr(&self) -> Vec<u8> {
-        let mut w = CdrWriter::new();
-        w.i32(self.clock.sec);
-        w.u32(self.clock.nanosec);
-        w.finish()
-    }
-    fn from_cdr(bytes: &[u8]) -> Result<Self, WireError> {
-        let mut r = CdrReader::new(bytes)?;
-        let m = RosClock {
-            clock: RosTime {
-                sec: r.i32("clock.sec")?,
-                nanosec: r.u32("clock.nanosec")?,
-            },
-        };
-        r.end()?;
-        Ok(m)
-    }
-}
+pub(crate) use wire_message;
 
 /// Fields of a `.msg` file: (type, name) in order; comments, blank lines and constants skipped.
 pub fn parse_msg(text: &str) -> Vec<(String, String)> {

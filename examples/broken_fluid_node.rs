@@ -10,7 +10,7 @@
 use dumpsim::cosim::messages::{FluidSampleSet, Hello, CONTRACT_VERSION};
 use dumpsim::cosim::protocol::Role;
 use dumpsim::cosim::topics::Topic;
-use dumpsim::transport::{handshake, publish, FluidLink, TransportConfig};
+use dumpsim::transport::{publish, FluidLink, Greet, TransportConfig};
 use std::time::{Duration, Instant};
 
 fn arg(name: &str) -> Option<String> {
@@ -30,14 +30,7 @@ fn main() -> anyhow::Result<()> {
     let config = TransportConfig::from_env(&ns, None)?;
     let mut link = FluidLink::new(config.clone())?;
     let hello = Hello::of(Role::Fluid, &scenario, 0);
-    handshake(
-        &link.hello_out,
-        &mut link.hello_in,
-        &hello,
-        Role::Dem,
-        &config,
-        &|| false,
-    )?;
+    link.handshake(&hello, &|| false)?;
     let rw = scenario.water.density;
     let start = Instant::now();
     while start.elapsed() < Duration::from_secs(60) {

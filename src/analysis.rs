@@ -94,7 +94,13 @@ fn mass_quantile(sorted: &[(Real, Real)], total: Real, q: Real) -> Real {
     sorted.last().map_or(0.0, |p| p.0)
 }
 
-/// Measures the deposit formed by the grains `(position, radius, mass)`; the bin width is `bin`.
+/// Most bins of a deposit profile. A run's deposit spans at most the tank (a few hundred grain
+/// diameters); grains spread wider than this many bins (only damaged input can do that) are binned
+/// coarser, and the deposit's `bin_width` says by how much.
+pub const MAX_DEPOSIT_BINS: usize = 100_000;
+
+/// Measures the deposit formed by the grains `(position, radius, mass)`; the bin width is `bin`
+/// (wider only when the grains span more than [`MAX_DEPOSIT_BINS`] bins).
 pub fn deposit(grains: &[(Vector, Real, Real)], bin: Real) -> Deposit {
     if grains.is_empty() || bin <= 0.0 {
         return Deposit {
@@ -117,8 +123,15 @@ pub fn deposit(grains: &[(Vector, Real, Real)], bin: Real) -> Deposit {
         .iter()
         .map(|g| g.0.x + g.1)
         .fold(Real::NEG_INFINITY, Real::max);
+    let limit = MAX_DEPOSIT_BINS as Real;
+    let bin = if (hi - lo).is_finite() && (hi - lo) / bin > limit - 1.0 {
+        (hi - lo) / (limit - 1.0)
+    } else {
+        bin
+    };
     let x0 = (lo / bin).floor() * bin;
-    let nb = (((hi - x0) / bin).ceil() as usize).max(1);
+    // `as usize` maps NaN to 0 and saturates; the cap holds for non-finite spans too.
+    let nb = (((hi - x0) / bin).ceil().min(limit) as usize).max(1);
     let mut thickness = vec![0.0; nb];
     let mut mass = vec![0.0; nb];
     for &(p, r, m) in grains {
@@ -244,5 +257,19 @@ mod tests {
         // 95 % of 11 equal masses: from the 1st (2.5 % → grain 0) to the 11th (97.5 % → grain 10).
         assert!((d.widths.span95 - 10.0).abs() < 1e-12);
         assert!((d.center - 5.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn grains_spread_beyond_the_bin_cap_are_binned_coarser_and_the_mass_is_kept() {
+        // A damaged state: one grain 1e300 m away. The profile stays within the cap, says its
+        // coarser bin, keeps every grain's mass, and the mass quantiles still see both grains.
+        let g = [(vector(0.0, 0.5), 0.5, 1.0), (vector(1e300, 0.5), 0.5, 3.0)];
+        let d = deposit(&g, 1.0);
+        assert!(d.mass.len() <= MAX_DEPOSIT_BINS);
+        assert!(d.bin_width > 1e294, "bin {}", d.bin_width);
+        assert_eq!(d.mass.iter().sum::<Real>(), 4.0);
+        assert!((d.widths.span95 - 1e300).abs() < 1e286);
+        // A sane deposit keeps the bin it was given.
+        assert_eq!(deposit(&g[..1], 1.0).bin_width, 1.0);
     }
 }

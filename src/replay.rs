@@ -52,7 +52,7 @@ fn rr<E: std::fmt::Display>(e: E) -> ReplayError {
 /// What a replay did.
 #[derive(Debug, Clone, Default, serde::Serialize)]
 pub struct ReplayReport {
-    /// Messages read.
+    /// Messages read from the recording, every topic.
     pub messages: u64,
     /// Bytes of MCAP read.
     pub bytes: u64,

@@ -20,7 +20,7 @@ pub enum ReportError {
     /// Drawing or writing failed.
     #[error("cannot write figure {path}: {message}")]
     Draw {
-        /// File.
+        /// The recording file.
         path: String,
         /// Cause.
         message: String,

@@ -71,7 +71,7 @@ enum Command {
         #[command(subcommand)]
         what: calibrate::CalibrateWhat,
     },
-    /// Benchmarks.
+    /// Benchmarks against the LAMMPS and OpenFOAM anchors (`bench dem`, `bench fluid`, …).
     Bench {
         #[command(subcommand)]
         which: bench::BenchWhich,

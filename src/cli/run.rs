@@ -1,6 +1,6 @@
 //! `dumpsim run`: the main job.
 
-use crate::cli::common::{bar, choice, load_scenario, node_command, utc_stamp, WallClock};
+use crate::cli::common::{bar, choice, load_scenario, utc_stamp, WallClock};
 use anyhow::Context;
 use clap::Args;
 use dumpsim::cosim::driver::{
@@ -14,7 +14,8 @@ use dumpsim::scenario::{CouplingMode, FluidModel};
 use indicatif::ProgressBar;
 use serde::Serialize;
 use std::path::PathBuf;
-use std::time::Instant;
+
+mod launch;
 
 /// Options of `dumpsim run`.
 #[derive(Debug, Args)]
@@ -254,7 +255,21 @@ pub fn run(mut args: RunArgs) -> anyhow::Result<()> {
     std::fs::create_dir_all(&out)
         .with_context(|| format!("cannot create output folder {}", out.display()))?;
     if !args.in_process {
-        return launch(&args, &scenario, &out);
+        let run = launch::launch(&args, &scenario, &out)?;
+        let note = format!(
+            "  (DEM and fluid ran as two ROS 2 node processes, namespace {}; logs dem.log and fluid.log)",
+            run.namespace
+        );
+        let figures = launch::snapshot_files(&out);
+        return report(
+            &scenario,
+            &run.outcome,
+            run.wall,
+            &out,
+            figures,
+            run.recorded,
+            Some(&note),
+        );
     }
     tracing::info!(scenario = %scenario.name, out = %out.display(), mode = ?scenario.coupling.mode, "coupled barge dump, in process");
     let mut clock = WallClock::start();
@@ -292,17 +307,43 @@ pub fn run(mut args: RunArgs) -> anyhow::Result<()> {
         Err(e) => return Err(e.into()),
     };
     obs.bar.finish_and_clear();
-    match profile_figure(&scenario, &outcome, &out) {
-        Ok(files) => obs.snaps.written.extend(files),
-        Err(e) => tracing::warn!("deposit profile figure not written: {e}"),
-    }
-    let (summary, path) =
-        write_summary(&scenario, &outcome, clock.now(), &out.join("summary.json"))?;
     std::fs::write(out.join("scenario.toml"), scenario.to_toml())
         .with_context(|| format!("cannot write the scenario into {}", out.display()))?;
+    let figures = std::mem::take(&mut obs.snaps.written);
+    report(
+        &scenario,
+        &outcome,
+        clock.now(),
+        &out,
+        figures,
+        recorded,
+        None,
+    )
+}
+
+/// The end of every run: the deposit-profile figure, `summary.json`, the summary on the terminal,
+/// the figures and the recording written (`note`: a line on how the run ran).
+fn report(
+    scenario: &Scenario,
+    outcome: &CoupledOutcome,
+    wall: f64,
+    out: &std::path::Path,
+    mut figures: Vec<PathBuf>,
+    recorded: anyhow::Result<Option<dumpsim::record::RecordingSummary>>,
+    note: Option<&str>,
+) -> anyhow::Result<()> {
+    match profile_figure(scenario, outcome, out) {
+        Ok(files) => figures.extend(files),
+        Err(e) => tracing::warn!("deposit profile figure not written: {e}"),
+    }
+    figures.sort();
+    let (summary, path) = write_summary(scenario, outcome, wall, &out.join("summary.json"))?;
     print_summary(&summary);
+    if let Some(n) = note {
+        println!("{n}");
+    }
     println!("summary written to {}", path.display());
-    for f in &obs.snaps.written {
+    for f in &figures {
         println!("figure written to {}", f.display());
     }
     report_recording(&recorded);
@@ -310,7 +351,7 @@ pub fn run(mut args: RunArgs) -> anyhow::Result<()> {
 }
 
 /// The recording file of a run, or `None` with `--no-record`.
-fn recording_path(args: &RunArgs, s: &Scenario) -> Option<PathBuf> {
+pub(super) fn recording_path(args: &RunArgs, s: &Scenario) -> Option<PathBuf> {
     (!args.no_record).then(|| {
         args.record
             .clone()
@@ -318,7 +359,7 @@ fn recording_path(args: &RunArgs, s: &Scenario) -> Option<PathBuf> {
     })
 }
 
-fn report_recording(r: &anyhow::Result<Option<dumpsim::record::RecordingSummary>>) {
+pub(super) fn report_recording(r: &anyhow::Result<Option<dumpsim::record::RecordingSummary>>) {
     match r {
         Ok(Some(s)) => print_recording(s),
         Ok(None) => {}
@@ -396,361 +437,4 @@ fn print_summary(s: &Summary) {
         "  digest            grains {}, fluid {}",
         o.digest, c.fluid_digest
     );
-}
-
-/// The last `n` lines of a log file, for error reports.
-fn tail(path: &std::path::Path, n: usize) -> String {
-    let text = std::fs::read_to_string(path).unwrap_or_default();
-    let lines: Vec<&str> = text.lines().collect();
-    lines[lines.len().saturating_sub(n)..].join("\n")
-}
-
-/// Starts the fluid node and the DEM node as child processes, follows the DEM's progress, forwards
-/// Ctrl-C, reports a failing child, and writes the summary from the nodes' results.
-fn launch(args: &RunArgs, scenario: &Scenario, out: &std::path::Path) -> anyhow::Result<()> {
-    use std::io::BufRead;
-    use std::process::{Command, Stdio};
-    let exe =
-        std::env::current_exe().context("cannot find the dumpsim executable to start the nodes")?;
-    let scen = out.join("scenario.toml");
-    std::fs::write(&scen, scenario.to_toml())
-        .with_context(|| format!("cannot write {}", scen.display()))?;
-    let ns = args
-        .namespace
-        .clone()
-        .unwrap_or_else(|| format!("/dumpsim_{}", std::process::id()));
-    let mut common: Vec<String> = vec![
-        "--scenario".into(),
-        scen.display().to_string(),
-        "--namespace".into(),
-        ns.clone(),
-        "--out".into(),
-        out.display().to_string(),
-    ];
-    if let Some(t) = args.threads {
-        common.push("--threads".into());
-        common.push(t.to_string());
-    }
-    if let Some(m) = args.max_memory {
-        common.push("--max-memory".into());
-        common.push(m.to_string());
-    }
-    if let Some(d) = args.discovery {
-        common.push("--discovery".into());
-        common.push(match d {
-            dumpsim::transport::Discovery::Localhost => "localhost".into(),
-            dumpsim::transport::Discovery::Subnet => "subnet".into(),
-        });
-    }
-    let log = |name: &str| -> anyhow::Result<std::fs::File> {
-        let p = out.join(name);
-        std::fs::File::create(&p).with_context(|| format!("cannot create {}", p.display()))
-    };
-    let rec_path = recording_path(args, scenario);
-    anyhow::ensure!(
-        rec_path.is_some() || args.recording.rerun.is_none(),
-        "--rerun shows the run through the recorder node: drop --no-record"
-    );
-    let mut recorder = match &rec_path {
-        Some(p) => {
-            crate::cli::record::prepare(p)?;
-            let rlog = log("recorder.log")?;
-            let mut c = Command::new(&exe);
-            c.args(["node", "recorder"])
-                .args(&common)
-                .arg("--output")
-                .arg(p)
-                .stdout(rlog.try_clone()?)
-                .stderr(rlog);
-            if !args.recording.decimate.is_empty() {
-                c.arg("--decimate").arg(&args.recording.decimate);
-            }
-            if !args.recording.topics.is_empty() {
-                c.arg("--topics").arg(args.recording.topics.join(","));
-            }
-            if let Some(r) = &args.recording.rerun {
-                c.arg("--rerun").arg(r);
-            }
-            Some(c.spawn().context("cannot start the recorder node")?)
-        }
-        None => None,
-    };
-    let snaps: Vec<String> = args.snapshots.iter().map(|t| t.to_string()).collect();
-    let fluid_log = log("fluid.log")?;
-    let mut fluid_cmd = match &args.fluid_cmd {
-        Some(cmd) => {
-            let domain = dumpsim::transport::TransportConfig::from_env(&ns, None)?.domain;
-            let (c, expanded) = node_command(cmd, &scen, &ns, domain);
-            tracing::info!(command = %expanded, "external fluid node");
-            c
-        }
-        None => {
-            let mut c = Command::new(&exe);
-            c.args(["node", "fluid"])
-                .args(&common)
-                .arg("--model")
-                .arg(match args.fluid {
-                    FluidModel::Mac => "mac",
-                    FluidModel::Still => "still",
-                });
-            if !snaps.is_empty() {
-                c.arg("--snapshots").arg(snaps.join(","));
-            }
-            c
-        }
-    };
-    fluid_cmd.stdout(fluid_log.try_clone()?).stderr(fluid_log);
-    // Threads pay only for loads of more than one chunk of grains (the fluid runs on one); otherwise
-    // the two nodes share one CPU, which keeps the caches warm across the serial hand-overs.
-    let threads = args.threads.unwrap_or_else(dumpsim::threads::available);
-    let uses_threads = threads > 1 && scenario.grains.count > dumpsim::dem::GRAIN_CHUNK;
-    let pin = (!args.no_pin
-        && !uses_threads
-        && scenario.coupling.exchange == dumpsim::scenario::Exchange::Serial)
-        .then(crate::cli::signals::first_allowed_cpu);
-    if let Some(cpu) = pin {
-        crate::cli::signals::pin_to_cpu(&mut fluid_cmd, cpu);
-    }
-    let mut fluid = match fluid_cmd.spawn() {
-        Ok(c) => c,
-        Err(e) => {
-            stop_child(&mut recorder);
-            return Err(anyhow::Error::new(e).context("cannot start the fluid node"));
-        }
-    };
-    let dem_log = log("dem.log")?;
-    let mut dem_cmd = Command::new(&exe);
-    dem_cmd
-        .args(["node", "dem", "--progress"])
-        .args(&common)
-        .args(recorder.is_some().then_some("--wait-for-recorder"))
-        .stdout(Stdio::piped())
-        .stderr(dem_log);
-    if let Some(cpu) = pin {
-        crate::cli::signals::pin_to_cpu(&mut dem_cmd, cpu);
-    }
-    let mut dem = match dem_cmd.spawn() {
-        Ok(c) => c,
-        Err(e) => {
-            crate::cli::signals::terminate(fluid.id());
-            let _ = fluid.wait();
-            stop_child(&mut recorder);
-            return Err(anyhow::Error::new(e).context("cannot start the DEM node"));
-        }
-    };
-    tracing::info!(namespace = %ns, fluid = fluid.id(), dem = dem.id(), cpu = ?pin, out = %out.display(), "started the fluid and DEM nodes");
-    crate::cli::signals::install();
-    let (tx, rx) = std::sync::mpsc::channel::<(f64, f64)>();
-    let stdout = dem.stdout.take();
-    let reader = std::thread::spawn(move || {
-        let mut other = vec![];
-        if let Some(so) = stdout {
-            for line in std::io::BufReader::new(so).lines().map_while(Result::ok) {
-                let mut it = line.split_whitespace();
-                match (
-                    it.next(),
-                    it.next().and_then(|v| v.parse().ok()),
-                    it.next().and_then(|v| v.parse().ok()),
-                ) {
-                    (Some("progress"), Some(t), Some(e)) => {
-                        let _ = tx.send((t, e));
-                    }
-                    _ => other.push(line),
-                }
-            }
-        }
-        other
-    });
-    let pb = bar(args.quiet);
-    pb.set_prefix("dump");
-    let clock = Instant::now();
-    let (mut dem_status, mut fluid_status) = (None, None);
-    loop {
-        while let Ok((t, e)) = rx.try_recv() {
-            pb.set_position((t / e * 1000.0).min(1000.0) as u64);
-            pb.set_message(format!("t = {t:.3} s (two processes, namespace {ns})"));
-        }
-        if dem_status.is_none() {
-            dem_status = dem.try_wait()?;
-        }
-        if fluid_status.is_none() {
-            fluid_status = fluid.try_wait()?;
-        }
-        if crate::cli::signals::stop_requested() {
-            crate::cli::signals::terminate(dem.id());
-            crate::cli::signals::terminate(fluid.id());
-            stop_process(&mut dem);
-            stop_process(&mut fluid);
-            stop_child(&mut recorder);
-            pb.finish_and_clear();
-            anyhow::bail!(
-                "interrupted: the nodes were told to stop; their logs are in {}{}",
-                out.display(),
-                rec_path.as_ref().map_or(String::new(), |p| format!(
-                    "; the recording up to the stop is in {}",
-                    p.display()
-                ))
-            );
-        }
-        if let Some(st) = recorder
-            .as_mut()
-            .and_then(|r| r.try_wait().ok().flatten())
-            .filter(|s| !s.success())
-        {
-            crate::cli::signals::terminate(dem.id());
-            crate::cli::signals::terminate(fluid.id());
-            stop_process(&mut dem);
-            stop_process(&mut fluid);
-            pb.finish_and_clear();
-            anyhow::bail!(
-                "the recorder node failed ({st}), so the run was stopped; the end of {}:\n{}",
-                out.join("recorder.log").display(),
-                tail(&out.join("recorder.log"), 8)
-            );
-        }
-        let (dem_id, fluid_id) = (dem.id(), fluid.id());
-        for (name, st, other, log) in [
-            ("DEM", dem_status, fluid_id, "dem.log"),
-            ("fluid", fluid_status, dem_id, "fluid.log"),
-        ] {
-            if let Some(st) = st.filter(|s| !s.success()) {
-                crate::cli::signals::terminate(other);
-                pb.finish_and_clear();
-                stop_process(&mut dem);
-                stop_process(&mut fluid);
-                stop_child(&mut recorder);
-                anyhow::bail!(
-                    "the {name} node failed ({st}); the end of {}:\n{}",
-                    out.join(log).display(),
-                    tail(&out.join(log), 8)
-                );
-            }
-        }
-        if dem_status.is_some() && fluid_status.is_some() {
-            break;
-        }
-        std::thread::sleep(std::time::Duration::from_millis(50));
-    }
-    pb.finish_and_clear();
-    let _ = reader.join();
-    let wall = clock.elapsed().as_secs_f64();
-    let recorded = finish_recorder(&mut recorder, out);
-    let read = |name: &str| -> anyhow::Result<serde_json::Value> {
-        let p = out.join(name);
-        let t = std::fs::read_to_string(&p)
-            .with_context(|| format!("the node wrote no {}", p.display()))?;
-        serde_json::from_str(&t).with_context(|| format!("cannot read {}", p.display()))
-    };
-    let d: dumpsim::nodes::DemNodeOutcome = serde_json::from_value(read("dem.json")?)?;
-    let f: dumpsim::nodes::FluidNodeOutcome = match &args.fluid_cmd {
-        None => serde_json::from_value(read("fluid.json")?)?,
-        // A node of someone else's reports nothing to us.
-        Some(_) => dumpsim::nodes::FluidNodeOutcome {
-            steps: d.intervals,
-            fluid_steps: 0,
-            fluid_digest: "n/a (external fluid node)".into(),
-            mean_pressure_iterations: 0.0,
-            fluid_cells: (0, 0),
-            clipped_cells: 0,
-            compute_s: 0.0,
-        },
-    };
-    let outcome = CoupledOutcome {
-        fill: d.fill,
-        dump: d.dump,
-        mode: scenario.coupling.mode,
-        intervals: d.intervals,
-        substeps: d.substeps,
-        fluid_steps: f.fluid_steps,
-        mean_pressure_iterations: f.mean_pressure_iterations,
-        fluid_cells: f.fluid_cells,
-        clipped_cells: f.clipped_cells,
-        fluid_digest: f.fluid_digest,
-        time: Default::default(),
-    };
-    let mut figures: Vec<PathBuf> = std::fs::read_dir(out)
-        .map(|r| {
-            r.filter_map(|e| e.ok().map(|e| e.path()))
-                .filter(|p| {
-                    p.file_name()
-                        .is_some_and(|n| n.to_string_lossy().starts_with("snapshot-"))
-                })
-                .collect()
-        })
-        .unwrap_or_default();
-    match profile_figure(scenario, &outcome, out) {
-        Ok(files) => figures.extend(files),
-        Err(e) => tracing::warn!("deposit profile figure not written: {e}"),
-    }
-    figures.sort();
-    let (summary, path) = write_summary(scenario, &outcome, wall, &out.join("summary.json"))?;
-    print_summary(&summary);
-    println!("  (DEM and fluid ran as two ROS 2 node processes, namespace {ns}; logs dem.log and fluid.log)");
-    println!("summary written to {}", path.display());
-    for f in &figures {
-        println!("figure written to {}", f.display());
-    }
-    report_recording(&recorded);
-    recorded.map(|_| ())
-}
-
-/// Stops a child (SIGTERM: the recorder finishes its file) and waits for it.
-fn stop_child(c: &mut Option<std::process::Child>) {
-    if let Some(ch) = c.as_mut() {
-        stop_process(ch);
-    }
-}
-
-/// SIGTERM, up to 10 s to exit, then SIGKILL; waits for the child.
-fn stop_process(ch: &mut std::process::Child) {
-    crate::cli::signals::terminate(ch.id());
-    let until = Instant::now() + std::time::Duration::from_secs(10);
-    while Instant::now() < until {
-        if let Ok(Some(_)) = ch.try_wait() {
-            return;
-        }
-        std::thread::sleep(std::time::Duration::from_millis(50));
-    }
-    tracing::warn!(
-        pid = ch.id(),
-        "a node did not stop within 10 s of SIGTERM; killing it"
-    );
-    let _ = ch.kill();
-    let _ = ch.wait();
-}
-
-/// Lets the recorder finish on its own (it stops half a second after the final message), then
-/// stops it; reads what it recorded.
-fn finish_recorder(
-    c: &mut Option<std::process::Child>,
-    out: &std::path::Path,
-) -> anyhow::Result<Option<dumpsim::record::RecordingSummary>> {
-    let Some(ch) = c.as_mut() else {
-        return Ok(None);
-    };
-    let until = Instant::now() + std::time::Duration::from_secs(10);
-    let status = loop {
-        if let Some(st) = ch.try_wait()? {
-            break st;
-        }
-        if Instant::now() > until {
-            tracing::warn!("the recorder did not stop by itself; telling it to finish");
-            crate::cli::signals::terminate(ch.id());
-            break ch.wait()?;
-        }
-        std::thread::sleep(std::time::Duration::from_millis(50));
-    };
-    let log = out.join("recorder.log");
-    anyhow::ensure!(
-        status.success(),
-        "the recorder node failed ({status}); the end of {}:\n{}",
-        log.display(),
-        tail(&log, 8)
-    );
-    let p = out.join("recorder.json");
-    let text = std::fs::read_to_string(&p)
-        .with_context(|| format!("the recorder wrote no {}", p.display()))?;
-    Ok(Some(
-        serde_json::from_str(&text).with_context(|| format!("cannot read {}", p.display()))?,
-    ))
 }

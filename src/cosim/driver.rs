@@ -62,9 +62,9 @@ impl Clock for NoClock {
 /// Wall-time split of a coupled run (s).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct TimeSplit {
-    /// DEM sub-steps.
+    /// Advancing the grains (all DEM sub-steps).
     pub dem: f64,
-    /// Fluid steps.
+    /// Advancing the fluid (pressure solve included).
     pub fluid: f64,
     /// Deposition, sampling, messages, protocol, bookkeeping.
     pub coupling: f64,
@@ -287,7 +287,7 @@ pub struct CoupledOutcome {
     pub intervals: u64,
     /// DEM sub-steps per interval.
     pub substeps: u64,
-    /// Fluid steps.
+    /// Fluid steps taken (one per coupling interval).
     pub fluid_steps: u64,
     /// Mean MGPCG iterations per fluid step.
     pub mean_pressure_iterations: f64,

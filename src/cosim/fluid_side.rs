@@ -36,9 +36,9 @@ pub use crate::scenario::{CouplingMode, FluidModel};
 pub struct FluidSide {
     /// The solver.
     pub fluid: FluidWorld,
-    /// Transfers.
+    /// Moves grain quantities onto the grid and fluid values back to the grains.
     pub transfer: GridCoupling,
-    /// Mode.
+    /// How grains and fluid exchange momentum (PHYSICS.md §2).
     pub mode: CouplingMode,
     /// Coupling interval (s).
     pub interval: Real,

@@ -233,17 +233,17 @@ pub enum MessageError {
     /// Another contract version.
     #[error("peer speaks contract version {got}, this node version {expected}")]
     Version {
-        /// Ours.
+        /// The contract version this node speaks.
         expected: u32,
-        /// Theirs.
+        /// The contract version the message carries.
         got: u32,
     },
     /// Array lengths disagree.
     #[error("step {step}: array `{field}` has {got} entries, expected {expected}")]
     Length {
-        /// Step.
+        /// Coupling step of the message.
         step: u64,
-        /// Field.
+        /// The message field, as named in the `.msg` file.
         field: &'static str,
         /// Expected length.
         expected: usize,
@@ -253,11 +253,11 @@ pub enum MessageError {
     /// A non-finite grain value.
     #[error("step {step} (t = {time:.6} s): grain {id} has a non-finite `{field}`")]
     NonFiniteGrain {
-        /// Step.
+        /// Coupling step of the message.
         step: u64,
         /// Simulated time (s).
         time: Real,
-        /// Field.
+        /// The message field, as named in the `.msg` file.
         field: &'static str,
         /// Grain id.
         id: u32,
@@ -265,11 +265,11 @@ pub enum MessageError {
     /// A non-finite value.
     #[error("step {step}: non-finite `{field}` at index {index}")]
     NonFinite {
-        /// Step.
+        /// Coupling step of the message.
         step: u64,
-        /// Field.
+        /// The message field, as named in the `.msg` file.
         field: &'static str,
-        /// Index.
+        /// Position of the bad value in the array.
         index: usize,
     },
 }

@@ -81,9 +81,9 @@ pub enum PeerError {
         theirs: String,
         /// Its digest.
         their_digest: u64,
-        /// Ours.
+        /// The scenario name this node loaded.
         ours: String,
-        /// Our digest.
+        /// The digest of this node's scenario.
         our_digest: u64,
     },
 }
@@ -135,7 +135,7 @@ pub enum ProtocolError {
     AfterFinish {
         /// Message kind.
         what: &'static str,
-        /// Step.
+        /// Coupling step of the message.
         step: u64,
     },
 }
@@ -307,7 +307,7 @@ impl DemEndpoint {
 /// The fluid side.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FluidEndpoint {
-    /// Exchange variant.
+    /// Serial (fluid waits for the states of the interval's end) or parallel.
     pub exchange: Exchange,
     /// Grain states of `gate.awaiting` are awaited next.
     gate: StepGate,

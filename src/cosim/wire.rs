@@ -42,7 +42,7 @@ pub enum WireError {
     /// An enumerated value out of range.
     #[error("field `{field}` has the unknown value {value}")]
     BadValue {
-        /// Field.
+        /// The message field, as named in the `.msg` file.
         field: &'static str,
         /// Value.
         value: u64,

@@ -46,7 +46,7 @@ pub enum WallRole {
 pub struct Wall {
     /// Geometry.
     pub shape: WallShape,
-    /// Role.
+    /// Which wall of the tank or barge this is (named in errors, moved by the opening).
     pub role: WallRole,
     /// Velocity of the wall (m/s), for a wall that moves (a sliding barge bottom).
     pub velocity: Vector,

@@ -36,9 +36,9 @@ pub enum FluidError {
     /// A parameter is out of range.
     #[error("fluid parameter `{name}` = {value}: {allowed}")]
     Invalid {
-        /// Parameter.
+        /// The fluid parameter (scenario key without `fluid.`).
         name: &'static str,
-        /// Value.
+        /// Its value as set.
         value: String,
         /// What is allowed.
         allowed: &'static str,

@@ -51,7 +51,7 @@ pub enum PressureError {
     /// No convergence.
     #[error("pressure solver did not reach relative residual {tol:.1e} in {iterations} iterations (reached {residual:.3e})")]
     NotConverged {
-        /// Target.
+        /// Relative residual asked for.
         tol: Real,
         /// Iterations done.
         iterations: usize,

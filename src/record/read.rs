@@ -16,7 +16,7 @@ pub enum ReadError {
     /// The file cannot be opened or read.
     #[error("cannot read {path}: {source}")]
     Io {
-        /// File.
+        /// The recording file.
         path: String,
         /// Cause.
         source: std::io::Error,
@@ -24,13 +24,13 @@ pub enum ReadError {
     /// Not an MCAP file.
     #[error("{path} is not an MCAP file (it does not start with the MCAP magic bytes)")]
     NotMcap {
-        /// File.
+        /// The recording file.
         path: String,
     },
     /// An MCAP file of another profile.
     #[error("{path} has MCAP profile `{profile}`, not `ros2`: it is not a ROS 2 recording")]
     Profile {
-        /// File.
+        /// The recording file.
         path: String,
         /// Its profile.
         profile: String,
@@ -38,7 +38,7 @@ pub enum ReadError {
     /// A record that cannot be parsed.
     #[error("{path}: corrupt record at byte {offset}: {message}")]
     Corrupt {
-        /// File.
+        /// The recording file.
         path: String,
         /// Offset (approximate: bytes read so far).
         offset: u64,
@@ -50,9 +50,9 @@ pub enum ReadError {
         "{path}: topic {topic} has schema `{schema}`, which dumpsim does not know (known: {known})"
     )]
     UnknownSchema {
-        /// File.
+        /// The recording file.
         path: String,
-        /// Topic.
+        /// The topic the message or channel is on.
         topic: String,
         /// Its schema name.
         schema: String,
@@ -62,23 +62,23 @@ pub enum ReadError {
     /// A channel or schema in an encoding other than ROS 2's.
     #[error("{path}: topic {topic} uses {what} encoding `{got}`, expected `{expected}`")]
     Encoding {
-        /// File.
+        /// The recording file.
         path: String,
-        /// Topic.
+        /// The topic the message or channel is on.
         topic: String,
         /// "message" or "schema".
         what: &'static str,
-        /// Found.
+        /// The encoding the file declares.
         got: String,
-        /// Expected.
+        /// The encoding ROS 2 uses (`cdr` for messages, `ros2msg` for schemas).
         expected: &'static str,
     },
     /// A message that does not decode.
     #[error("{path}: message {sequence} on {topic} does not decode: {source}")]
     Message {
-        /// File.
+        /// The recording file.
         path: String,
-        /// Topic.
+        /// The topic the message or channel is on.
         topic: String,
         /// Its sequence number.
         sequence: u32,
@@ -88,7 +88,7 @@ pub enum ReadError {
     /// A message on a channel that was never declared.
     #[error("{path}: message on unknown channel {channel}")]
     UnknownChannel {
-        /// File.
+        /// The recording file.
         path: String,
         /// Channel id.
         channel: u16,
@@ -102,7 +102,7 @@ pub enum ReadError {
 pub enum ReadItem {
     /// A message.
     Message {
-        /// Topic.
+        /// The topic the message or channel is on.
         topic: String,
         /// Receive time (ns).
         log_time: u64,
@@ -115,14 +115,14 @@ pub enum ReadItem {
     },
     /// An attachment (e.g. `scenario.toml`).
     Attachment {
-        /// Name.
+        /// Attachment or metadata record name.
         name: String,
-        /// Bytes.
+        /// The attachment's content.
         data: Vec<u8>,
     },
     /// A metadata record (e.g. `dumpsim`, `rosbag2`).
     Metadata {
-        /// Name.
+        /// Attachment or metadata record name.
         name: String,
         /// Key-value pairs.
         entries: BTreeMap<String, String>,
@@ -132,7 +132,7 @@ pub enum ReadItem {
 /// A channel as declared in the file.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ChannelInfo {
-    /// Topic.
+    /// Topic name, with its namespace.
     pub topic: String,
     /// Message kind.
     pub kind: Topic,

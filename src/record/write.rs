@@ -21,7 +21,7 @@ pub enum RecordError {
     /// chunk stays readable.
     #[error("cannot write recording {path}: {message}")]
     Write {
-        /// File.
+        /// The recording file.
         path: String,
         /// Cause.
         message: String,

@@ -40,7 +40,7 @@ pub enum DumpError {
         x: Real,
         /// Position z (m).
         z: Real,
-        /// Which wall.
+        /// The wall the grain overlaps, by role.
         wall: String,
         /// Overlap (m).
         overlap: Real,

@@ -21,7 +21,7 @@ pub const BYTES_PER_GRAIN: f64 = 600.0;
 pub struct Resources {
     /// Fluid cells (nx × nz).
     pub fluid_cells: f64,
-    /// Grains.
+    /// Grains in the load.
     pub grains: f64,
     /// Estimated memory of the fluid (bytes).
     pub fluid_bytes: f64,

@@ -1,0 +1,211 @@
+//! The DEM node: fill, handshake, lockstep with the fluid (re-sending each step until its samples
+//! arrive), the final message until the fluid acknowledges it.
+
+use super::{silent, DemNodeOutcome, NoWatch, NodeError, PartnerWatch};
+use crate::cosim::driver::{DemDone, DemSide};
+use crate::cosim::messages::{Finish, FinishReason, FluidSampleSet, GrainStates, CONTRACT_VERSION};
+use crate::cosim::messages::{RosClock, RosTime};
+use crate::cosim::protocol::{DemCommand, DemEndpoint, Outcome, ProtocolError, Role};
+use crate::cosim::topics::Topic;
+use crate::scenario::barge::{BargeDump, EndReason};
+use crate::scenario::Scenario;
+use crate::transport::{publish, DemLink, Greet, Hello, TransportConfig};
+use std::time::{Duration, Instant};
+
+/// Publishes `states` (and the DEM hello) until the samples of its step arrive; returns them.
+pub(super) fn exchange_step(
+    link: &mut DemLink,
+    de: &mut DemEndpoint,
+    hello: &Hello,
+    states: &GrainStates,
+    n: usize,
+    stop: &dyn Fn() -> bool,
+    watch: &mut dyn PartnerWatch,
+) -> Result<(FluidSampleSet, Vec<DemCommand>), NodeError> {
+    let cfg = &link.endpoint.config;
+    let start = Instant::now();
+    loop {
+        if stop() {
+            let fin = Finish {
+                version: CONTRACT_VERSION,
+                step: states.step,
+                time: states.time,
+                reason: FinishReason::Aborted,
+            };
+            publish(&link.finish, Topic::Finish, fin)?;
+            return Err(NodeError::Interrupted(states.step));
+        }
+        publish(&link.states, Topic::GrainStates, states.clone())?;
+        let until = Instant::now() + Duration::from_millis(250);
+        while let Some(m) = link.samples.take_until(until) {
+            if de.is_finished() {
+                // The last states: their samples only acknowledge that the fluid reached the end.
+                let verdict = de.on_final_samples(m.step, || m.validate(n));
+                let acknowledged = verdict.as_ref().is_ok_and(|a| *a);
+                watch.samples(states.step, &m, &verdict.map(|_| ()));
+                if acknowledged {
+                    return Ok((m, vec![]));
+                }
+                continue;
+            }
+            match de.on_samples(m.step, || m.validate(n)) {
+                Ok(Outcome::Duplicate(k)) => {
+                    watch.samples(states.step, &m, &Ok(()));
+                    tracing::debug!(step = k, "duplicate fluid samples ignored")
+                }
+                Ok(Outcome::Run(cmds)) => {
+                    watch.samples(states.step, &m, &Ok(()));
+                    return Ok((m, cmds));
+                }
+                Err(e @ (ProtocolError::Malformed { .. } | ProtocolError::OutOfOrder { .. })) => {
+                    tracing::warn!("refused fluid samples: {e}");
+                    watch.samples(states.step, &m, &Err(e));
+                }
+                Err(e) => return Err(e.into()),
+            }
+        }
+        if start.elapsed().as_secs_f64() > cfg.step_timeout {
+            return Err(silent(
+                Role::Fluid,
+                start.elapsed().as_secs_f64(),
+                states.step.checked_sub(1),
+                cfg,
+            ));
+        }
+        publish(&link.hello_out, Topic::Hello, hello.clone())?;
+    }
+}
+
+/// Publishes the final message until the fluid acknowledges it (`Hello` of role `fluid-done`);
+/// the partner's silence error after the step time-out.
+pub(super) fn finish_run(link: &mut DemLink, fin: Finish, last: u64) -> Result<(), NodeError> {
+    let start = Instant::now();
+    loop {
+        publish(&link.finish, Topic::Finish, fin)?;
+        let until = Instant::now() + Duration::from_millis(100);
+        while let Some(h) = link.hello_in.take_until(until) {
+            if Role::of(&h) == Some(Role::FluidDone) {
+                return Ok(());
+            }
+        }
+        let cfg = &link.endpoint.config;
+        if start.elapsed().as_secs_f64() > cfg.step_timeout {
+            return Err(silent(
+                Role::Fluid,
+                start.elapsed().as_secs_f64(),
+                Some(last),
+                cfg,
+            ));
+        }
+    }
+}
+
+/// Publishes the simulated time on `/clock` (a lost clock message is only logged).
+fn publish_clock(link: &DemLink, t: f64) {
+    let clock = RosClock {
+        clock: RosTime {
+            sec: t.floor() as i32,
+            nanosec: ((t - t.floor()) * 1e9).round().min(999_999_999.0) as u32,
+        },
+    };
+    if let Err(e) = publish(&link.clock, Topic::Clock, clock) {
+        tracing::warn!("{e}");
+    }
+}
+
+/// Runs the DEM node: fill, handshake, lockstep, finish.
+pub fn run_dem_node(
+    s: &Scenario,
+    config: TransportConfig,
+    workers: crate::work::SharedWorkers,
+    progress: &mut dyn FnMut(f64, f64),
+    stop: &dyn Fn() -> bool,
+) -> Result<DemNodeOutcome, NodeError> {
+    run_dem_node_watched(s, config, workers, progress, stop, &mut NoWatch)
+}
+
+/// [`run_dem_node`], reporting what the fluid partner does to `watch`.
+pub fn run_dem_node_watched(
+    s: &Scenario,
+    config: TransportConfig,
+    workers: crate::work::SharedWorkers,
+    progress: &mut dyn FnMut(f64, f64),
+    stop: &dyn Fn() -> bool,
+    watch: &mut dyn PartnerWatch,
+) -> Result<DemNodeOutcome, NodeError> {
+    let mut dump = BargeDump::new(s)?;
+    dump.world.set_workers(workers);
+    let fill = dump.fill(&mut |_| {})?;
+    dump.release();
+    let mut dem = DemSide::new(dump, s.coupling.interval)?;
+    let n = dem.dump.world.grains.len();
+    let mut link = DemLink::new(config.clone())?;
+    let hello = Hello::of(Role::Dem, s, n as u32);
+    let peer = link.handshake(&hello, stop)?;
+    watch.handshake(&peer);
+    tracing::info!(domain = config.domain, namespace = %config.namespace, "fluid node matched");
+    let mut de = DemEndpoint::new();
+    let mut pending = de.begin();
+    let mut ended = EndReason::EndTime;
+    let mut last = 0;
+    let (mut compute_s, mut wait_s) = (0.0, 0.0);
+    let mut fin = None;
+    'run: loop {
+        let cmds = std::mem::take(&mut pending);
+        for c in cmds {
+            if let DemCommand::CheckEnd(k) = c {
+                progress(dem.time_of(k), s.run.end_time);
+                publish_clock(&link, dem.time_of(k));
+            }
+            let t = Instant::now();
+            let done = dem.execute(c, &mut de)?;
+            if matches!(c, DemCommand::Advance(_)) {
+                compute_s += t.elapsed().as_secs_f64();
+            }
+            match done {
+                DemDone::Publish(states) => {
+                    last = states.step;
+                    let t = Instant::now();
+                    let (samples, next) =
+                        exchange_step(&mut link, &mut de, &hello, &states, n, stop, watch)?;
+                    wait_s += t.elapsed().as_secs_f64();
+                    if de.is_finished() {
+                        break 'run;
+                    }
+                    dem.receive(&samples);
+                    pending.extend(next);
+                }
+                DemDone::Advanced => {}
+                DemDone::Continue(next) => pending.extend(next),
+                DemDone::End {
+                    commands,
+                    finish,
+                    reason,
+                } => {
+                    ended = reason;
+                    fin = Some(finish);
+                    pending.extend(commands);
+                }
+            }
+        }
+        if pending.is_empty() {
+            break;
+        }
+    }
+    let fin = fin.unwrap_or(Finish {
+        version: CONTRACT_VERSION,
+        step: last,
+        time: dem.time_of(last),
+        reason: ended.into(),
+    });
+    finish_run(&mut link, fin, last)?;
+    watch.acknowledged();
+    Ok(DemNodeOutcome {
+        fill,
+        dump: dem.outcome(ended),
+        intervals: last,
+        substeps: dem.substeps,
+        compute_s,
+        wait_s,
+    })
+}

@@ -1,0 +1,121 @@
+//! The fluid node: handshake, answer every step (a repeated step with the samples already
+//! computed), stop on the final message and acknowledge it.
+
+use super::{silent, FluidNodeOutcome, NodeError};
+use crate::cosim::driver::{fluid_digest, CoupledError};
+use crate::cosim::fluid_side::FluidSide;
+use crate::cosim::messages::{FinishReason, FluidSampleSet, GrainStates};
+use crate::cosim::protocol::{FluidEndpoint, Outcome, ProtocolError, Role};
+use crate::cosim::topics::Topic;
+use crate::scenario::Scenario;
+use crate::transport::{publish, FluidLink, Greet, Hello, TransportConfig};
+use std::time::{Duration, Instant};
+
+/// Runs the fluid node: handshake, answer every step, stop on the final message.
+pub fn run_fluid_node(
+    s: &Scenario,
+    config: TransportConfig,
+    model: crate::cosim::fluid_side::FluidModel,
+    observe: &mut dyn FnMut(&GrainStates, &FluidSide),
+    stop: &dyn Fn() -> bool,
+) -> Result<FluidNodeOutcome, NodeError> {
+    let mut fluid = FluidSide::with_model(s, model).map_err(CoupledError::from)?;
+    let mut link = FluidLink::new(config.clone())?;
+    let hello = Hello::of(Role::Fluid, s, 0);
+    link.handshake(&hello, stop)?;
+    // The DEM may still be waiting for our hello: keep sending it until its first states arrive.
+    let mut fe = FluidEndpoint::new(s.coupling.exchange);
+    let mut answered: Option<FluidSampleSet> = None;
+    let mut waited_since = Instant::now();
+    let mut compute_s = 0.0;
+    loop {
+        if stop() {
+            return Err(NodeError::Interrupted(
+                answered.as_ref().map_or(0, |a| a.step),
+            ));
+        }
+        if let Some(f) = link.finish.take_until(Instant::now()) {
+            fe.on_finish(f.version)?;
+            if f.reason == FinishReason::Aborted {
+                return Err(NodeError::Aborted(f.step));
+            }
+            for _ in 0..5 {
+                publish(
+                    &link.hello_out,
+                    Topic::Hello,
+                    Hello {
+                        role: Role::FluidDone.name().into(),
+                        ..hello.clone()
+                    },
+                )?;
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            break;
+        }
+        let Some(states) = link
+            .states
+            .take_until(Instant::now() + Duration::from_millis(100))
+        else {
+            if answered.is_none() {
+                publish(&link.hello_out, Topic::Hello, hello.clone())?;
+            }
+            if waited_since.elapsed().as_secs_f64() > config.step_timeout {
+                return Err(silent(
+                    Role::Dem,
+                    waited_since.elapsed().as_secs_f64(),
+                    answered.as_ref().map(|a| a.step),
+                    &config,
+                ));
+            }
+            continue;
+        };
+        waited_since = Instant::now();
+        let outcome = match fe.on_states(states.step, || states.validate()) {
+            Ok(o) => o,
+            Err(e @ (ProtocolError::Malformed { .. } | ProtocolError::OutOfOrder { .. })) => {
+                tracing::warn!("refused grain states: {e}");
+                continue;
+            }
+            Err(e) => return Err(e.into()),
+        };
+        match outcome {
+            Outcome::Duplicate(k) => {
+                if let Some(a) = answered.as_ref().filter(|a| a.step == k) {
+                    publish(&link.samples, Topic::FluidSamples, a.clone())?;
+                }
+            }
+            Outcome::Run(cmds) => {
+                let t = Instant::now();
+                for c in cmds {
+                    let published = fluid.execute(c, &states).map_err(CoupledError::from)?;
+                    if let Some(m) = published {
+                        publish(&link.samples, Topic::FluidSamples, m.clone())?;
+                        answered = Some(m);
+                        observe(&states, &fluid);
+                        let every = link.endpoint.config.field_every;
+                        if every > 0 && states.step % every == 0 {
+                            let f = fluid.field(states.step, states.time);
+                            if let Err(e) = publish(&link.field, Topic::FluidField, f) {
+                                tracing::warn!("{e}");
+                            }
+                        }
+                    }
+                }
+                compute_s += t.elapsed().as_secs_f64();
+            }
+        }
+    }
+    Ok(FluidNodeOutcome {
+        steps: answered.map_or(0, |a| a.step),
+        fluid_steps: fluid.fluid_steps,
+        fluid_digest: fluid_digest(&fluid),
+        mean_pressure_iterations: if fluid.fluid_steps > 0 {
+            fluid.pressure_iterations as f64 / fluid.fluid_steps as f64
+        } else {
+            0.0
+        },
+        fluid_cells: (fluid.fluid.grid.nx, fluid.fluid.grid.nz),
+        clipped_cells: fluid.clipped,
+        compute_s,
+    })
+}

@@ -1,0 +1,131 @@
+//! The DEM and fluid as separate ROS 2 nodes, each running its side of the lockstep protocol of
+//! [`crate::cosim::protocol`] over the topics of [`crate::transport`]. Each node performs exactly the
+//! operations of the in-process driver ([`crate::cosim::driver::run_released`]) for its side, in the
+//! same order, so a serial multi-process run ends bit for bit where the in-process run ends.
+//!
+//! Start-up: the DEM fills and settles the load, then both nodes exchange `Hello` (contract version and
+//! scenario digest must agree). Steps: the DEM publishes the grain states of step k and re-sends them
+//! (with its `Hello`) every 250 ms until the samples of step k arrive; the fluid answers a repeated
+//! step with the samples it already computed. End: the DEM publishes its last states, waits for their
+//! samples, then publishes `Finish` until the fluid acknowledges with a `Hello` of role `fluid-done`.
+//! A partner silent for `step_timeout` seconds stops the node with an error naming it and the last
+//! completed step.
+//!
+//! One file per node: [`dem`], [`fluid`], [`recorder`], [`replay`] (a recording fed to a fluid
+//! node); this file holds what they share (errors, outcomes, the partner watch).
+
+use crate::cosim::driver::CoupledError;
+use crate::cosim::messages::FluidSampleSet;
+use crate::cosim::protocol::{ProtocolError, Role};
+use crate::scenario::barge::{DumpError, DumpOutcome, FillReport};
+use crate::transport::{Hello, TransportConfig, TransportError};
+use serde::{Deserialize, Serialize};
+
+mod dem;
+mod fluid;
+mod recorder;
+mod replay;
+
+pub use dem::{run_dem_node, run_dem_node_watched};
+pub use fluid::run_fluid_node;
+pub use recorder::{run_recorder_node, RecorderOptions};
+pub use replay::{feed_fluid_node, FeedReport};
+
+/// Errors of a node.
+#[derive(Debug, thiserror::Error)]
+pub enum NodeError {
+    /// DDS.
+    #[error(transparent)]
+    Transport(#[from] TransportError),
+    /// Exchange.
+    #[error("coupling: {0}")]
+    Protocol(#[from] ProtocolError),
+    /// DEM side.
+    #[error(transparent)]
+    Dump(#[from] DumpError),
+    /// Fluid side.
+    #[error(transparent)]
+    Coupled(#[from] CoupledError),
+    /// The DEM aborted the run.
+    #[error("the DEM node aborted the run at step {0}")]
+    Aborted(u64),
+    /// Recording.
+    #[error(transparent)]
+    Record(#[from] crate::record::RecordError),
+    /// A recording that cannot be fed to a node.
+    #[error("{0}")]
+    Recording(String),
+    /// Stopped on request (Ctrl-C or SIGTERM).
+    #[error("stopped on request after step {0}")]
+    Interrupted(u64),
+}
+
+pub use crate::cosim::messages::{RosClock, RosTime};
+
+/// What the DEM node reports.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct DemNodeOutcome {
+    /// How the load settled in the closed barge before the release.
+    pub fill: FillReport,
+    /// The dump after the release: deposit, front speed, time series, digest.
+    pub dump: DumpOutcome,
+    /// Coupling intervals.
+    pub intervals: u64,
+    /// DEM sub-steps per interval.
+    pub substeps: u64,
+    /// Wall time spent advancing the DEM (s).
+    pub compute_s: f64,
+    /// Wall time spent waiting for the fluid's samples (s).
+    pub wait_s: f64,
+}
+
+/// What the fluid node reports.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct FluidNodeOutcome {
+    /// Grain-state steps answered with samples (repeats not counted).
+    pub steps: u64,
+    /// Fluid steps taken.
+    pub fluid_steps: u64,
+    /// Digest of the final fluid fields.
+    pub fluid_digest: String,
+    /// Mean MGPCG iterations per fluid step.
+    pub mean_pressure_iterations: f64,
+    /// Fluid grid.
+    pub fluid_cells: (usize, usize),
+    /// Cells where φ was clipped at the last deposition.
+    pub clipped_cells: usize,
+    /// Wall time spent depositing, advancing and sampling (s).
+    pub compute_s: f64,
+}
+
+pub(super) fn silent(peer: Role, waited: f64, last: Option<u64>, c: &TransportConfig) -> NodeError {
+    NodeError::Transport(TransportError::PeerSilent {
+        peer: peer.label(),
+        waited,
+        last_step: last.map_or("none".to_string(), |k| k.to_string()),
+        domain: c.domain,
+        namespace: c.namespace.clone(),
+    })
+}
+
+/// What the DEM node sees of its fluid partner, for the conformance check
+/// (`dumpsim check-fluid-node`); every method has a do-nothing default.
+pub trait PartnerWatch {
+    /// The partner's handshake was accepted.
+    fn handshake(&mut self, _peer: &Hello) {}
+    /// A samples message arrived while the DEM waited for step `expected`; `verdict` is `Ok` for an
+    /// accepted answer or an ignored repeat, `Err` with the reason it was refused.
+    fn samples(
+        &mut self,
+        _expected: u64,
+        _m: &FluidSampleSet,
+        _verdict: &Result<(), ProtocolError>,
+    ) {
+    }
+    /// The partner acknowledged the final message.
+    fn acknowledged(&mut self) {}
+}
+
+/// Watches nothing.
+pub struct NoWatch;
+impl PartnerWatch for NoWatch {}

@@ -1,0 +1,108 @@
+//! The recorder node: every topic of a run into one MCAP file, finished when the run ends.
+
+use super::NodeError;
+use crate::cosim::protocol::Role;
+use crate::cosim::topics::Topic;
+use crate::scenario::Scenario;
+use crate::transport::{publish, Hello, TransportConfig};
+use std::time::{Duration, Instant};
+
+/// How the recorder node records.
+#[derive(Debug, Clone)]
+pub struct RecorderOptions {
+    /// The MCAP file.
+    pub path: std::path::PathBuf,
+    /// Per-topic decimation.
+    pub decimation: crate::record::Decimation,
+    /// The topics to record.
+    pub topics: Vec<crate::record::Topic>,
+    /// Stop (and finish the file) after this many seconds without any message once the run has
+    /// started; `None`: wait until the run ends or a signal.
+    pub idle_timeout: Option<f64>,
+}
+
+/// Runs the recorder node: announces itself (so a DEM started with `wait_for_recorder` waits for
+/// it), records every topic of the run into the MCAP file, and finishes the file when the run ends
+/// (the `Finish` message, then half a second of quiet), on `stop()` (Ctrl-C, SIGTERM) or after the
+/// idle time-out. Every message it keeps is also handed to `live` (e.g. a Rerun view).
+pub fn run_recorder_node(
+    s: &Scenario,
+    config: TransportConfig,
+    opts: &RecorderOptions,
+    live: &mut dyn FnMut(&crate::record::Recorded),
+    stop: &dyn Fn() -> bool,
+) -> Result<crate::record::RecordingSummary, NodeError> {
+    use crate::record::{now_ns, McapRecorder, Recorded};
+    let mut rec = McapRecorder::create_selected(
+        &opts.path,
+        s,
+        &config.namespace,
+        opts.decimation,
+        &opts.topics,
+    )?;
+    let mut link = crate::transport::RecorderLink::new(config.clone())?;
+    let hello = Hello::of(Role::Recorder, s, 0);
+    tracing::info!(file = %opts.path.display(), namespace = %config.namespace, "recording");
+    let mut started = false;
+    let mut finished_at: Option<Instant> = None;
+    let mut last_message = Instant::now();
+    let mut last_hello = Instant::now() - Duration::from_secs(1);
+    let mut failure: Option<NodeError> = None;
+    loop {
+        if stop() {
+            tracing::info!("stopped on request; finishing the recording");
+            break;
+        }
+        if !started && last_hello.elapsed() >= Duration::from_millis(100) {
+            publish(&link.hello_out, Topic::Hello, hello.clone())?;
+            last_hello = Instant::now();
+        }
+        let got = link.drain(Duration::from_millis(20), &mut |m, sent| {
+            if failure.is_some() {
+                return;
+            }
+            if let Recorded::Hello(h) = &m {
+                if Role::of(h) == Some(Role::Recorder) {
+                    return;
+                }
+                if let Err(e) = crate::cosim::protocol::check_peer(h, &hello) {
+                    failure = Some(crate::transport::TransportError::from(e).into());
+                    return;
+                }
+            }
+            if matches!(m, Recorded::GrainStates(_)) {
+                started = true;
+            }
+            if matches!(m, Recorded::Finish(_)) {
+                finished_at = Some(Instant::now());
+            }
+            let t = now_ns();
+            match rec.record(&m, t, sent.unwrap_or(t)) {
+                Ok(true) => live(&m),
+                Ok(false) => {}
+                Err(e) => failure = Some(e.into()),
+            }
+        });
+        if let Some(e) = failure.take() {
+            // Finish what can be finished, then report the cause.
+            if let Err(fe) = rec.finish() {
+                tracing::warn!("{fe}");
+            }
+            return Err(e);
+        }
+        if got > 0 {
+            last_message = Instant::now();
+        }
+        if finished_at.is_some() && last_message.elapsed() > Duration::from_millis(500) {
+            break;
+        }
+        if let Some(idle) = opts.idle_timeout {
+            if started && last_message.elapsed().as_secs_f64() > idle {
+                tracing::warn!("no message for {idle} s; finishing the recording");
+                break;
+            }
+        }
+    }
+    let (summary, _) = rec.finish()?;
+    Ok(summary)
+}

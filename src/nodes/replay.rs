@@ -1,0 +1,134 @@
+//! Replaying a recording's grain states into a fluid node, as the DEM would, and comparing its
+//! answers with the recorded samples (`dumpsim node replay`).
+
+use super::dem::{exchange_step, finish_run};
+use super::{NoWatch, NodeError};
+use crate::cosim::messages::{Finish, FinishReason, FluidSampleSet, GrainStates, CONTRACT_VERSION};
+use crate::cosim::protocol::{DemEndpoint, Role};
+use crate::scenario::Scenario;
+use crate::transport::{DemLink, Greet, Hello, TransportConfig, TransportError};
+use serde::{Deserialize, Serialize};
+
+/// How a fluid node's answers compare with the samples of a recording.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+pub struct FeedReport {
+    /// Steps fed to the node.
+    pub steps: u64,
+    /// Steps whose answer equals the recorded samples bit for bit.
+    pub identical: u64,
+    /// Steps with no recorded samples to compare with.
+    pub unrecorded: u64,
+    /// The first step that differs, the field, and the largest |difference| in it.
+    pub first_difference: Option<(u64, String, f64)>,
+    /// Largest |difference| per field over the run.
+    pub max_abs_difference: std::collections::BTreeMap<String, f64>,
+    /// The node acknowledged the final message.
+    pub acknowledged: bool,
+}
+
+/// Feeds the grain states of a recording (read on from `reader`, whose scenario is `s`) to a fluid
+/// node, step by step in lockstep as the DEM would, and compares each answer with the samples
+/// recorded for that step. The recording must hold every step (no decimation of `grain_states`).
+pub fn feed_fluid_node<R: std::io::Read>(
+    reader: &mut crate::record::RecordingReader<R>,
+    s: &Scenario,
+    config: TransportConfig,
+    stop: &dyn Fn() -> bool,
+) -> Result<FeedReport, NodeError> {
+    use crate::record::{ReadItem, Recorded};
+    let mut link = DemLink::new(config.clone())?;
+    let hello = Hello::of(Role::Dem, s, 0);
+    link.handshake(&hello, stop)?;
+    let mut report = FeedReport::default();
+    let mut de = DemEndpoint::new();
+    let mut recorded: std::collections::BTreeMap<u64, FluidSampleSet> = Default::default();
+    let mut finish: Option<Finish> = None;
+    // Reads on to the next grain states, keeping the recorded samples and final message met on
+    // the way (the samples of step k come before the states of step k + 1).
+    let mut read_on = |recorded: &mut std::collections::BTreeMap<u64, FluidSampleSet>,
+                       finish: &mut Option<Finish>|
+     -> Result<Option<GrainStates>, NodeError> {
+        while let Some(item) = reader
+            .next_item()
+            .map_err(|e| NodeError::Recording(e.to_string()))?
+        {
+            if let ReadItem::Message { message, .. } = item {
+                match message {
+                    Recorded::GrainStates(g) => return Ok(Some(g)),
+                    Recorded::FluidSamples(m) => {
+                        recorded.insert(m.step, m);
+                    }
+                    Recorded::Finish(f) => *finish = Some(f),
+                    _ => {}
+                }
+            }
+        }
+        Ok(None)
+    };
+    let mut next = read_on(&mut recorded, &mut finish)?;
+    while let Some(states) = next.take() {
+        if states.step != de.awaiting() {
+            return Err(NodeError::Recording(format!(
+                "the recording jumps from step {} to step {} of grain_states (decimated?); record every step (no --decimate) to feed a node",
+                de.awaiting().saturating_sub(1),
+                states.step
+            )));
+        }
+        let n = states.len();
+        let (answer, _) =
+            exchange_step(&mut link, &mut de, &hello, &states, n, stop, &mut NoWatch)?;
+        de.continue_after(states.step + 1);
+        report.steps += 1;
+        next = read_on(&mut recorded, &mut finish)?;
+        match recorded.remove(&states.step) {
+            None => report.unrecorded += 1,
+            Some(r) => {
+                let mut same = true;
+                for (name, a, b) in [
+                    ("u", &answer.u, &r.u),
+                    ("w", &answer.w, &r.w),
+                    ("density", &answer.density, &r.density),
+                ] {
+                    let differs = a.len() != b.len()
+                        || a.iter().zip(b).any(|(x, y)| x.to_bits() != y.to_bits());
+                    let worst = if a.len() != b.len() {
+                        f64::INFINITY
+                    } else {
+                        a.iter()
+                            .zip(b)
+                            .map(|(x, y)| (x - y).abs())
+                            .fold(0.0, f64::max)
+                    };
+                    let e = report
+                        .max_abs_difference
+                        .entry(name.to_string())
+                        .or_insert(0.0);
+                    *e = e.max(worst);
+                    if differs {
+                        same = false;
+                        if report.first_difference.is_none() {
+                            report.first_difference = Some((states.step, name.to_string(), worst));
+                        }
+                    }
+                }
+                if same {
+                    report.identical += 1;
+                }
+            }
+        }
+        recorded.retain(|&k, _| k > states.step);
+    }
+    // The end, as the DEM ends a run.
+    let fin = finish.unwrap_or(Finish {
+        version: CONTRACT_VERSION,
+        step: de.awaiting().saturating_sub(1),
+        time: de.awaiting().saturating_sub(1) as f64 * s.coupling.interval,
+        reason: FinishReason::EndTime,
+    });
+    report.acknowledged = match finish_run(&mut link, fin, fin.step) {
+        Ok(()) => true,
+        Err(NodeError::Transport(TransportError::PeerSilent { .. })) => false,
+        Err(e) => return Err(e),
+    };
+    Ok(report)
+}

@@ -1,0 +1,153 @@
+//! One node's DDS participant (bound to the discovery range), its topics with the run's QoS, and
+//! the inbox that waits for a message without spinning.
+
+use super::{Discovery, TransportConfig, TransportError};
+use crate::cosim::topics::Topic;
+use ros2_client::{
+    qos::{Durability, History, WhenFull},
+    Context, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile,
+    Subscription,
+};
+use serde::{Deserialize, Serialize};
+use std::net::{IpAddr, Ipv4Addr};
+use std::time::{Duration, Instant};
+
+fn qos() -> QosProfile {
+    QosProfile::publisher_default()
+        .reliability_reliable(WhenFull::Wait(Duration::from_secs(2)))
+        .durability(Durability::Volatile)
+        .history(History::KeepLast { depth: 32 })
+}
+
+/// A DDS participant, context and node bound as configured.
+pub struct Endpoint {
+    /// Domain, namespace, discovery range and time-outs of this node.
+    pub config: TransportConfig,
+    // Fields drop in order: the node before the context that owns the participant.
+    pub(super) node: Node,
+    _context: Context,
+}
+
+pub(super) fn setup<E: std::fmt::Debug>(e: E) -> TransportError {
+    TransportError::Setup(format!("{e:?}"))
+}
+
+impl Endpoint {
+    /// Creates the participant (loopback-only unless configured otherwise) and a node `name`.
+    pub fn new(config: TransportConfig, name: &str) -> Result<Self, TransportError> {
+        let mut b = rustdds::DomainParticipantBuilder::new(config.domain);
+        if config.discovery == Discovery::Localhost {
+            b = b.with_only_networks([IpAddr::V4(Ipv4Addr::LOCALHOST)]);
+        }
+        let dp = b.build().map_err(setup)?;
+        let context = Context::from_domain_participant(dp).map_err(setup)?;
+        let node = context
+            .new_node(
+                NodeName::new(&config.namespace, name).map_err(setup)?,
+                NodeOptions::new(),
+            )
+            .map_err(setup)?;
+        Ok(Self {
+            config,
+            node,
+            _context: context,
+        })
+    }
+
+    fn topic(&mut self, topic: Topic) -> Result<rustdds::Topic, TransportError> {
+        let n = Name::new(&self.config.namespace, topic.short_name()).map_err(setup)?;
+        self.node
+            .create_topic(
+                &n,
+                MessageTypeName::new("dumpsim_msgs", topic.type_short_name()),
+                &qos(),
+            )
+            .map_err(setup)
+    }
+
+    /// A reliable publisher on `<ns>/name` of type `dumpsim_msgs/msg/ty`.
+    pub fn publisher<M: Serialize>(
+        &mut self,
+        topic: Topic,
+    ) -> Result<Publisher<M>, TransportError> {
+        let t = self.topic(topic)?;
+        self.node.create_publisher(&t, Some(qos())).map_err(setup)
+    }
+
+    /// A publisher on the global `/clock` topic (`rosgraph_msgs/msg/Clock`).
+    pub fn clock_publisher(
+        &mut self,
+    ) -> Result<Publisher<crate::cosim::messages::RosClock>, TransportError> {
+        let n = Name::new("/", "clock").map_err(setup)?;
+        let q = QosProfile::publisher_default()
+            .reliability_best_effort()
+            .history(History::KeepLast { depth: 1 });
+        let t = self
+            .node
+            .create_topic(&n, MessageTypeName::new("rosgraph_msgs", "Clock"), &q)
+            .map_err(setup)?;
+        self.node.create_publisher(&t, Some(q)).map_err(setup)
+    }
+
+    /// A reliable subscription on `<ns>/name` of type `dumpsim_msgs/msg/ty`.
+    pub fn subscription<M: 'static + for<'de> Deserialize<'de>>(
+        &mut self,
+        topic: Topic,
+    ) -> Result<Subscription<M>, TransportError> {
+        let t = self.topic(topic)?;
+        self.node
+            .create_subscription(&t, Some(qos()))
+            .map_err(setup)
+    }
+}
+
+/// A subscription with a readiness poll: waits block in the kernel instead of spinning, so a node
+/// waiting for its partner leaves the CPU to it.
+pub struct Inbox<M: 'static> {
+    sub: Subscription<M>,
+    poll: Option<(rustdds::mio1::Poll, rustdds::mio1::Events)>,
+}
+
+impl<M: 'static + for<'de> Deserialize<'de>> Inbox<M> {
+    /// Wraps a subscription; falls back to short sleeps if it cannot be registered for readiness.
+    pub fn new(mut sub: Subscription<M>) -> Self {
+        use rustdds::mio1::{Events, Interest, Poll, Token};
+        let poll = Poll::new().ok().and_then(|p| {
+            p.registry()
+                .register(&mut sub, Token(0), Interest::READABLE)
+                .ok()?;
+            Some((p, Events::with_capacity(4)))
+        });
+        Self { sub, poll }
+    }
+
+    /// Takes the next message, waiting until `deadline`; `None` on time-out.
+    pub fn take_until(&mut self, deadline: Instant) -> Option<M> {
+        loop {
+            match self.sub.take() {
+                Ok(Some((m, _))) => return Some(m),
+                Ok(None) => {}
+                Err(e) => tracing::warn!("dropped a sample that could not be read: {e:?}"),
+            }
+            let now = Instant::now();
+            if now >= deadline {
+                return None;
+            }
+            let wait = (deadline - now).min(Duration::from_millis(20));
+            match self.poll.as_mut() {
+                Some((p, ev)) => {
+                    let _ = p.poll(ev, Some(wait));
+                }
+                None => std::thread::sleep(Duration::from_micros(50).min(wait)),
+            }
+        }
+    }
+}
+
+/// Publishes, naming the topic in the error.
+pub fn publish<M: Serialize>(p: &Publisher<M>, topic: Topic, m: M) -> Result<(), TransportError> {
+    p.publish(m).map_err(|e| TransportError::Publish {
+        topic: topic.short_name(),
+        message: e.to_string(),
+    })
+}

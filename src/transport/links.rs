@@ -1,0 +1,279 @@
+//! The topics each node uses, bundled per role (DEM, fluid, recorder), and the handshake.
+
+use super::{publish, setup, Endpoint, Inbox, TransportConfig, TransportError};
+use crate::cosim::messages::Hello;
+use crate::cosim::messages::{Finish, FluidSampleSet, GrainStates};
+use crate::cosim::protocol::Role;
+use crate::cosim::topics::Topic;
+use ros2_client::{qos::History, MessageTypeName, Name, Publisher, QosProfile, Subscription};
+use std::time::{Duration, Instant};
+
+/// Grain-state, sample and final-message topics as the DEM node sees them.
+pub struct DemLink {
+    /// `<ns>/hello` out.
+    pub hello_out: Publisher<Hello>,
+    /// `<ns>/hello` in (the fluid's).
+    pub hello_in: Inbox<Hello>,
+    /// `<ns>/grain_states`.
+    pub states: Publisher<GrainStates>,
+    /// `<ns>/fluid_samples`.
+    pub samples: Inbox<FluidSampleSet>,
+    /// `<ns>/finish`.
+    pub finish: Publisher<Finish>,
+    /// `/clock` (`rosgraph_msgs/msg/Clock`, global, not namespaced), the simulated time.
+    pub clock: Publisher<crate::cosim::messages::RosClock>,
+    /// Endpoint (declared last: readers and writers drop before their participant).
+    pub endpoint: Endpoint,
+}
+
+/// The same topics as the fluid node sees them.
+pub struct FluidLink {
+    /// `<ns>/hello` out.
+    pub hello_out: Publisher<Hello>,
+    /// `<ns>/hello` in (the DEM's).
+    pub hello_in: Inbox<Hello>,
+    /// `<ns>/grain_states`.
+    pub states: Inbox<GrainStates>,
+    /// `<ns>/fluid_samples`.
+    pub samples: Publisher<FluidSampleSet>,
+    /// `<ns>/fluid_field`, every `field_every` steps.
+    pub field: Publisher<crate::cosim::messages::FluidField>,
+    /// `<ns>/finish`.
+    pub finish: Inbox<Finish>,
+    /// Endpoint (declared last: readers and writers drop before their participant).
+    pub endpoint: Endpoint,
+}
+
+impl DemLink {
+    /// Creates the DEM node's topics.
+    pub fn new(config: TransportConfig) -> Result<Self, TransportError> {
+        let mut e = Endpoint::new(config, "dumpsim_dem")?;
+        Ok(Self {
+            hello_out: e.publisher(Topic::Hello)?,
+            hello_in: Inbox::new(e.subscription(Topic::Hello)?),
+            states: e.publisher(Topic::GrainStates)?,
+            samples: Inbox::new(e.subscription(Topic::FluidSamples)?),
+            finish: e.publisher(Topic::Finish)?,
+            clock: e.clock_publisher()?,
+            endpoint: e,
+        })
+    }
+}
+
+impl FluidLink {
+    /// Creates the fluid node's topics.
+    pub fn new(config: TransportConfig) -> Result<Self, TransportError> {
+        let mut e = Endpoint::new(config, "dumpsim_fluid")?;
+        Ok(Self {
+            hello_out: e.publisher(Topic::Hello)?,
+            hello_in: Inbox::new(e.subscription(Topic::Hello)?),
+            states: Inbox::new(e.subscription(Topic::GrainStates)?),
+            samples: e.publisher(Topic::FluidSamples)?,
+            field: e.publisher(Topic::FluidField)?,
+            finish: Inbox::new(e.subscription(Topic::Finish)?),
+            endpoint: e,
+        })
+    }
+}
+
+/// A link that greets its partner: the DEM's link greets the fluid node, the fluid's the DEM.
+pub trait Greet {
+    /// The role whose `Hello` this link waits for.
+    const PARTNER: Role;
+    /// The `Hello` writer and reader and the configuration of this link.
+    fn hello_parts(&mut self) -> (&Publisher<Hello>, &mut Inbox<Hello>, &TransportConfig);
+    /// [`handshake`] with [`Greet::PARTNER`]: returns the partner's `Hello`.
+    fn handshake(
+        &mut self,
+        ours: &Hello,
+        stop: &dyn Fn() -> bool,
+    ) -> Result<Hello, TransportError> {
+        let (out, inbox, config) = self.hello_parts();
+        handshake(out, inbox, ours, Self::PARTNER, config, stop)
+    }
+}
+
+impl Greet for DemLink {
+    const PARTNER: Role = Role::Fluid;
+    fn hello_parts(&mut self) -> (&Publisher<Hello>, &mut Inbox<Hello>, &TransportConfig) {
+        (&self.hello_out, &mut self.hello_in, &self.endpoint.config)
+    }
+}
+
+impl Greet for FluidLink {
+    const PARTNER: Role = Role::Dem;
+    fn hello_parts(&mut self) -> (&Publisher<Hello>, &mut Inbox<Hello>, &TransportConfig) {
+        (&self.hello_out, &mut self.hello_in, &self.endpoint.config)
+    }
+}
+
+/// Publishes `ours` every 100 ms until a Hello with role `want` arrives (and, for the DEM with
+/// `wait_for_recorder`, a recorder's), then checks it; gives up when `stop()` says so.
+pub fn handshake(
+    out: &Publisher<Hello>,
+    inbox: &mut Inbox<Hello>,
+    ours: &Hello,
+    want: Role,
+    config: &TransportConfig,
+    stop: &dyn Fn() -> bool,
+) -> Result<Hello, TransportError> {
+    let start = Instant::now();
+    let mut need_recorder = config.wait_for_recorder && want == Role::Fluid;
+    let mut partner: Option<Hello> = None;
+    loop {
+        if stop() {
+            return Err(TransportError::Stopped);
+        }
+        publish(out, Topic::Hello, ours.clone())?;
+        let until = Instant::now() + Duration::from_millis(100);
+        while let Some(h) = inbox.take_until(until) {
+            if Role::of(&h) == Some(Role::Recorder) && need_recorder {
+                crate::cosim::protocol::check_peer(&h, ours)?;
+                tracing::info!("recorder matched");
+                need_recorder = false;
+            }
+            if Role::of(&h) != Some(want) {
+                continue;
+            }
+            crate::cosim::protocol::check_peer(&h, ours)?;
+            partner = Some(h);
+        }
+        if let Some(p) = partner.as_ref().filter(|_| !need_recorder) {
+            return Ok(p.clone());
+        }
+        if start.elapsed().as_secs_f64() > config.start_timeout {
+            let peer = if partner.is_some() {
+                Role::Recorder.label()
+            } else {
+                want.label()
+            };
+            return Err(TransportError::PeerSilent {
+                peer,
+                waited: start.elapsed().as_secs_f64(),
+                last_step: "none (no handshake)".into(),
+                domain: config.domain,
+                namespace: config.namespace.clone(),
+            });
+        }
+    }
+}
+
+/// Every topic of a run as the recorder sees them: all subscribed, nothing published but its own
+/// `Hello` (role `recorder`), with one readiness poll over all of them.
+pub struct RecorderLink {
+    /// `<ns>/hello` out.
+    pub hello_out: Publisher<Hello>,
+    hello: Subscription<Hello>,
+    states: Subscription<GrainStates>,
+    samples: Subscription<FluidSampleSet>,
+    field: Subscription<crate::cosim::messages::FluidField>,
+    finish: Subscription<Finish>,
+    clock: Subscription<crate::cosim::messages::RosClock>,
+    poll: Option<(rustdds::mio1::Poll, rustdds::mio1::Events)>,
+    /// Endpoint (declared last: readers and writers drop before their participant).
+    pub endpoint: Endpoint,
+}
+
+fn source_ns(info: &ros2_client::MessageInfo) -> Option<u64> {
+    info.source_timestamp()
+        .map(|t| t.to_nanos())
+        .filter(|&n| n > 0)
+        .map(|n| n as u64)
+}
+
+impl RecorderLink {
+    /// Creates the recorder's subscriptions (reliable keep-last 32 like the writers; `/clock`
+    /// best-effort like its writer).
+    pub fn new(config: TransportConfig) -> Result<Self, TransportError> {
+        use rustdds::mio1::{Events, Interest, Poll, Token};
+        let mut e = Endpoint::new(config, "dumpsim_recorder")?;
+        let n = Name::new("/", "clock").map_err(setup)?;
+        let q = QosProfile::publisher_default()
+            .reliability_best_effort()
+            .history(History::KeepLast { depth: 32 });
+        let ct = e
+            .node
+            .create_topic(&n, MessageTypeName::new("rosgraph_msgs", "Clock"), &q)
+            .map_err(setup)?;
+        let clock = e.node.create_subscription(&ct, Some(q)).map_err(setup)?;
+        let mut link = Self {
+            hello_out: e.publisher(Topic::Hello)?,
+            hello: e.subscription(Topic::Hello)?,
+            states: e.subscription(Topic::GrainStates)?,
+            samples: e.subscription(Topic::FluidSamples)?,
+            field: e.subscription(Topic::FluidField)?,
+            finish: e.subscription(Topic::Finish)?,
+            clock,
+            poll: None,
+            endpoint: e,
+        };
+        link.poll = Poll::new().ok().and_then(|p| {
+            let r = p.registry();
+            r.register(&mut link.hello, Token(0), Interest::READABLE)
+                .ok()?;
+            r.register(&mut link.states, Token(1), Interest::READABLE)
+                .ok()?;
+            r.register(&mut link.samples, Token(2), Interest::READABLE)
+                .ok()?;
+            r.register(&mut link.field, Token(3), Interest::READABLE)
+                .ok()?;
+            r.register(&mut link.finish, Token(4), Interest::READABLE)
+                .ok()?;
+            r.register(&mut link.clock, Token(5), Interest::READABLE)
+                .ok()?;
+            Some((p, Events::with_capacity(16)))
+        });
+        Ok(link)
+    }
+
+    /// Hands every waiting message to `f` with its send time (ns, if the writer stamped it);
+    /// waits up to `timeout` when none is waiting. Returns how many were handed over.
+    pub fn drain(
+        &mut self,
+        timeout: Duration,
+        f: &mut dyn FnMut(crate::record::Recorded, Option<u64>),
+    ) -> usize {
+        use crate::record::Recorded;
+        let mut n = 0;
+        for round in 0..2 {
+            loop {
+                let before = n;
+                macro_rules! take {
+                    ($sub:expr, $wrap:expr) => {
+                        match $sub.take() {
+                            Ok(Some((m, info))) => {
+                                n += 1;
+                                if let Some(r) = $wrap(m) {
+                                    f(r, source_ns(&info));
+                                }
+                            }
+                            Ok(None) => {}
+                            Err(e) => {
+                                tracing::warn!("dropped a sample that could not be read: {e:?}")
+                            }
+                        }
+                    };
+                }
+                take!(self.hello, |m| Some(Recorded::Hello(m)));
+                take!(self.states, |m| Some(Recorded::GrainStates(m)));
+                take!(self.samples, |m| Some(Recorded::FluidSamples(m)));
+                take!(self.field, |m| Some(Recorded::FluidField(m)));
+                take!(self.finish, |m| Some(Recorded::Finish(m)));
+                take!(self.clock, |m| Some(Recorded::Clock(m)));
+                if n == before {
+                    break;
+                }
+            }
+            if n > 0 || round == 1 {
+                break;
+            }
+            match self.poll.as_mut() {
+                Some((p, ev)) => {
+                    let _ = p.poll(ev, Some(timeout));
+                }
+                None => std::thread::sleep(timeout.min(Duration::from_millis(5))),
+            }
+        }
+        n
+    }
+}

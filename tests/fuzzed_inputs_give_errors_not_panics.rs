@@ -17,7 +17,14 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 fn small_recording(dir: &std::path::Path) -> Vec<u8> {
     let toml =
         "name = \"fuzz\"\n[grains]\ncount = 30\n[run]\nend_time = 0.1\n[fluid]\ncell_size = 0.02\n";
-    std::fs::read(common::record_in_process(dir, toml)).unwrap()
+    // Stamped from SOURCE_DATE_EPOCH, so that the file, and with it every damaged copy, is the
+    // same on every run: a failing case can be rerun from its seed.
+    std::fs::read(common::record_in_process_stamped(
+        dir,
+        toml,
+        Some(1_765_800_000),
+    ))
+    .unwrap()
 }
 
 /// One damaged copy of `b`: cut, bit flips, a zeroed block, a damaged footer or summary.

@@ -6,6 +6,8 @@
 //! and missing ones counted. The layout is read back with the `mcap` crate's own summary reader,
 //! not with our reader.
 
+mod common;
+
 use dumpsim::cosim::messages::{
     Finish, FinishReason, FluidField, FluidSampleSet, GrainStates, Hello, RosClock, RosTime,
 };
@@ -418,4 +420,42 @@ fn a_topic_selection_records_only_those_topics() {
         e.contains("unknown topic `pressure`") && e.contains("fluid_field"),
         "{e}"
     );
+}
+
+#[test]
+fn a_scenario_recorded_twice_with_source_date_epoch_gives_the_same_bytes() {
+    // The reproducible-builds convention: with SOURCE_DATE_EPOCH every time stamp is that instant
+    // plus the message's simulated time, so nothing of the wall clock reaches the file.
+    let toml = "name = \"stamped\"\n[grains]\ncount = 30\n[run]\nend_time = 0.05\n[fluid]\ncell_size = 0.02\n";
+    let base = std::env::temp_dir().join(format!("dumpsim-sde-{}", std::process::id()));
+    let epoch = 1_765_800_000_u64;
+    let a = std::fs::read(common::record_in_process_stamped(
+        &base.join("a"),
+        toml,
+        Some(epoch),
+    ))
+    .unwrap();
+    let b = std::fs::read(common::record_in_process_stamped(
+        &base.join("b"),
+        toml,
+        Some(epoch),
+    ))
+    .unwrap();
+    assert!(a == b, "two recordings of one scenario differ");
+    let mut r = RecordingReader::new(std::io::Cursor::new(&a), "stamped");
+    let mut times = vec![];
+    while let Some(item) = r.next_item().unwrap() {
+        if let ReadItem::Message {
+            log_time, message, ..
+        } = item
+        {
+            let t = message.sim_time().expect("stepped message");
+            times.push((log_time, t));
+        }
+    }
+    assert!(!times.is_empty());
+    for (log, t) in times {
+        assert_eq!(log, epoch * 1_000_000_000 + (t * 1e9).round() as u64);
+    }
+    let _ = std::fs::remove_dir_all(&base);
 }

@@ -7,7 +7,7 @@ use clap::Args;
 use dumpsim::cosim::driver::{DemSide, Observer};
 use dumpsim::cosim::fluid_side::FluidSide;
 use dumpsim::cosim::messages::{Finish, FluidField, FluidSampleSet, GrainStates};
-use dumpsim::record::{now_ns, Decimation, McapRecorder, RecordError, Recorded};
+use dumpsim::record::{stamp_ns, Decimation, McapRecorder, RecordError, Recorded};
 use dumpsim::replay::View;
 use dumpsim::scenario::barge::Progress;
 use dumpsim::scenario::Scenario;
@@ -94,7 +94,7 @@ impl InProcessRecorder {
 
     fn put(&mut self, m: Recorded) {
         if let Some(r) = self.rec.as_mut().filter(|_| self.error.is_none()) {
-            let t = now_ns();
+            let t = stamp_ns(m.sim_time());
             if let Err(e) = r.record(&m, t, t) {
                 tracing::error!("{e}; the run goes on without recording");
                 self.error = Some(e);

@@ -412,14 +412,18 @@ mod tests {
         }
     }
 
+    fn kin(overlap: Real, normal_speed: Real, tangential_speed: Real) -> ContactKinematics {
+        ContactKinematics {
+            overlap,
+            normal_speed,
+            tangential_speed,
+        }
+    }
+
     #[test]
     fn sustained_slip_carries_exactly_mu_times_the_normal_spring_force() {
         // Coulomb's law: once sliding, |F_t| = μ K_n δ, and the slider stores that limit.
-        let k = ContactKinematics {
-            overlap: 1e-4,
-            normal_speed: 0.0,
-            tangential_speed: 0.3,
-        };
+        let k = kin(1e-4, 0.0, 0.3);
         let mut shear = 0.0;
         let mut last = (0.0, 0.0);
         for _ in 0..1000 {
@@ -434,11 +438,7 @@ mod tests {
     #[test]
     fn stuck_contact_below_the_limit_carries_spring_plus_dashpot() {
         // Below μ e_n the tangential force is the accumulated spring K_s v_t Δt plus η_s v_t.
-        let k = ContactKinematics {
-            overlap: 1e-3,
-            normal_speed: 0.0,
-            tangential_speed: 0.01,
-        };
+        let k = kin(1e-3, 0.0, 0.01);
         let mut shear = 0.0;
         let (_, ft) = law().evaluate(k, &mut shear, 1e-5, false).unwrap();
         assert!((shear - 5e4 * 0.01 * 1e-5).abs() < 1e-15);
@@ -448,11 +448,7 @@ mod tests {
     #[test]
     fn separating_faster_than_the_spring_pushes_opens_the_no_tension_joint() {
         // K_n δ + η_n v_n ≤ 0 ⇔ v_n ≤ −K_n δ/η_n = −5 m/s here: no force, shear still stored.
-        let at = |v: Real| ContactKinematics {
-            overlap: 1e-4,
-            normal_speed: v,
-            tangential_speed: 0.1,
-        };
+        let at = |v: Real| kin(1e-4, v, 0.1);
         let mut shear = 0.0;
         assert!(law()
             .evaluate(at(-5.001), &mut shear, 1e-5, false)

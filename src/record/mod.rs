@@ -72,6 +72,18 @@ impl Recorded {
         }
     }
 
+    /// The simulated time the message carries (s); `None` for `Hello`.
+    pub fn sim_time(&self) -> Option<f64> {
+        match self {
+            Recorded::GrainStates(m) => Some(m.time),
+            Recorded::FluidSamples(m) => Some(m.time),
+            Recorded::FluidField(m) => Some(m.time),
+            Recorded::Finish(m) => Some(m.time),
+            Recorded::Clock(c) => Some(c.clock.sec as f64 + c.clock.nanosec as f64 * 1e-9),
+            Recorded::Hello(_) => None,
+        }
+    }
+
     /// CDR bytes with the encapsulation header.
     pub fn to_cdr(&self) -> Vec<u8> {
         match self {
@@ -108,6 +120,32 @@ pub fn offered_qos_yaml(topic: Topic) -> String {
     format!(
         "- history: keep_last\n  depth: {depth}\n  reliability: {reliability}\n  durability: volatile\n  deadline:{inf}\n  lifespan:{inf}\n  liveliness: automatic\n  liveliness_lease_duration:{inf}\n  avoid_ros_namespace_conventions: false"
     )
+}
+
+/// The instant `SOURCE_DATE_EPOCH` names (ns since the Unix epoch), if it is set to whole seconds:
+/// the reproducible-builds convention for "stamp with this time, not the clock".
+pub fn source_date_epoch_ns() -> Option<u64> {
+    let v = std::env::var("SOURCE_DATE_EPOCH").ok()?;
+    match v.trim().parse::<u64>() {
+        Ok(s) => s.checked_mul(1_000_000_000),
+        Err(_) => {
+            tracing::warn!(
+                "SOURCE_DATE_EPOCH={v} is not whole seconds since 1970; using the clock"
+            );
+            None
+        }
+    }
+}
+
+/// The time stamp (ns since the Unix epoch) of a record made in process: the wall clock, or with
+/// `SOURCE_DATE_EPOCH` set that instant plus the simulated time `sim_time` (s), so that the same
+/// scenario recorded twice gives the same bytes. (The recorder node stamps arrival times and stays
+/// on the clock.)
+pub fn stamp_ns(sim_time: Option<f64>) -> u64 {
+    match source_date_epoch_ns() {
+        Some(epoch) => epoch + (sim_time.unwrap_or(0.0).max(0.0) * 1e9).round() as u64,
+        None => now_ns(),
+    }
 }
 
 /// Nanoseconds since the Unix epoch now (0 if the clock is before it).

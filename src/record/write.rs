@@ -1,6 +1,6 @@
 //! Writing a recording (layout in [`super`]).
 
-use super::{now_ns, offered_qos_yaml, Recorded, Topic};
+use super::{offered_qos_yaml, stamp_ns, Recorded, Topic};
 use crate::scenario::Scenario;
 use std::collections::BTreeMap;
 use std::io::{Seek, Write};
@@ -221,7 +221,7 @@ impl<W: Write + Seek> McapRecorder<W> {
             );
         }
         let toml = scenario.to_toml();
-        let t = now_ns();
+        let t = stamp_ns(None);
         writer
             .attach(&mcap::Attachment {
                 log_time: t,

@@ -204,6 +204,15 @@ pub fn in_netns_domain(domain: u32, script: &str) -> (bool, String) {
 /// Runs `dumpsim run --in-process` on the scenario text `toml` (written to `dir/s.toml`), recording
 /// to `dir/r.mcap`, and returns the recording's path. Fails with the run's output if it fails.
 pub fn record_in_process(dir: &std::path::Path, toml: &str) -> std::path::PathBuf {
+    record_in_process_stamped(dir, toml, None)
+}
+
+/// [`record_in_process`] with `SOURCE_DATE_EPOCH` set to `epoch` (s): the same bytes every time.
+pub fn record_in_process_stamped(
+    dir: &std::path::Path,
+    toml: &str,
+    epoch: Option<u64>,
+) -> std::path::PathBuf {
     std::fs::create_dir_all(dir).unwrap();
     std::fs::write(dir.join("s.toml"), toml).unwrap();
     let rec = dir.join("r.mcap");
@@ -220,6 +229,7 @@ pub fn record_in_process(dir: &std::path::Path, toml: &str) -> std::path::PathBu
         .arg(dir.join("out"))
         .arg("--record")
         .arg(&rec)
+        .envs(epoch.map(|e| ("SOURCE_DATE_EPOCH", e.to_string())))
         .output()
         .unwrap();
     assert!(

@@ -1,7 +1,7 @@
 //! What crosses between the DEM and the fluid each coupling step (PHYSICS.md §3): flat arrays in
 //! grain order, every message with the contract version, the step index and the simulated time.
 
-use super::wire::wire_message;
+use super::wire::{wire_message, CdrField, CdrReader, CdrWriter, WireError};
 use crate::math::Real;
 
 /// Version of the exchange contract; a peer speaking another one is refused.
@@ -109,20 +109,6 @@ wire_message! {
         pub grains: u32,
         /// Coupling interval (s).
         pub interval: f64,
-    }
-}
-
-impl Hello {
-    /// The `Hello` a node of `role` sends for scenario `s` (`grains`: the load, from the DEM).
-    pub fn of(role: super::protocol::Role, s: &crate::scenario::Scenario, grains: u32) -> Self {
-        Hello {
-            version: CONTRACT_VERSION,
-            role: role.name().into(),
-            scenario: s.name.clone(),
-            scenario_digest: s.digest(),
-            grains,
-            interval: s.coupling.interval,
-        }
     }
 }
 
@@ -363,5 +349,33 @@ impl FluidSampleSet {
             n,
             &[("u", &self.u), ("w", &self.w), ("density", &self.density)],
         )
+    }
+}
+
+impl CdrField for FinishReason {
+    const ROS_TYPE: &'static str = "uint8";
+    fn write(&self, w: &mut CdrWriter) {
+        w.u8(self.code());
+    }
+    fn read(r: &mut CdrReader<'_>, field: &'static str) -> Result<Self, WireError> {
+        let code = r.u8(field)?;
+        FinishReason::from_code(code).ok_or(WireError::BadValue {
+            field,
+            value: code as u64,
+        })
+    }
+}
+
+impl CdrField for RosTime {
+    const ROS_TYPE: &'static str = "builtin_interfaces/Time";
+    fn write(&self, w: &mut CdrWriter) {
+        w.i32(self.sec);
+        w.u32(self.nanosec);
+    }
+    fn read(r: &mut CdrReader<'_>, _field: &'static str) -> Result<Self, WireError> {
+        Ok(RosTime {
+            sec: r.i32("sec")?,
+            nanosec: r.u32("nanosec")?,
+        })
     }
 }

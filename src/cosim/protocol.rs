@@ -40,6 +40,20 @@ impl crate::scenario::Choice for Role {
     ];
 }
 
+impl Hello {
+    /// The `Hello` a node of `role` sends for scenario `s` (`grains`: the load, from the DEM).
+    pub fn of(role: Role, s: &crate::scenario::Scenario, grains: u32) -> Self {
+        Hello {
+            version: CONTRACT_VERSION,
+            role: role.name().into(),
+            scenario: s.name.clone(),
+            scenario_digest: s.digest(),
+            grains,
+            interval: s.coupling.interval,
+        }
+    }
+}
+
 impl Role {
     /// The `role` string on the wire.
     pub fn name(self) -> &'static str {

@@ -12,7 +12,6 @@
 //! table against the `.msg` files name by name and type by type, since CDR is positional and a
 //! mismatch is silent.
 
-use super::messages::{FinishReason, RosTime};
 use crate::math::Real;
 
 /// CDR encapsulation header: CDR_LE, options 0.
@@ -280,34 +279,6 @@ impl CdrField for Vec<Real> {
     }
     fn read(r: &mut CdrReader<'_>, field: &'static str) -> Result<Self, WireError> {
         r.seq_f64(field)
-    }
-}
-
-impl CdrField for FinishReason {
-    const ROS_TYPE: &'static str = "uint8";
-    fn write(&self, w: &mut CdrWriter) {
-        w.u8(self.code());
-    }
-    fn read(r: &mut CdrReader<'_>, field: &'static str) -> Result<Self, WireError> {
-        let code = r.u8(field)?;
-        FinishReason::from_code(code).ok_or(WireError::BadValue {
-            field,
-            value: code as u64,
-        })
-    }
-}
-
-impl CdrField for RosTime {
-    const ROS_TYPE: &'static str = "builtin_interfaces/Time";
-    fn write(&self, w: &mut CdrWriter) {
-        w.i32(self.sec);
-        w.u32(self.nanosec);
-    }
-    fn read(r: &mut CdrReader<'_>, _field: &'static str) -> Result<Self, WireError> {
-        Ok(RosTime {
-            sec: r.i32("sec")?,
-            nanosec: r.u32("nanosec")?,
-        })
     }
 }
 

@@ -43,7 +43,7 @@ pub enum WireError {
     BadValue {
         /// The message field, as named in the `.msg` file.
         field: &'static str,
-        /// Value.
+        /// The code read, which the contract does not define.
         value: u64,
     },
     /// Bytes left over.

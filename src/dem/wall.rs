@@ -29,13 +29,13 @@ pub enum WallShape {
 /// What a wall is, for reporting and for scenario events (the barge bottom is removed at t = 0).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum WallRole {
-    /// Tank floor.
+    /// The tank floor the load deposits on.
     TankFloor,
     /// Tank side wall.
     TankSide,
     /// Barge side wall.
     BargeSide,
-    /// Barge bottom.
+    /// The barge bottom, removed (or slid open) at the release.
     BargeBottom,
     /// Anything else (verification set-ups).
     Other,

@@ -36,7 +36,7 @@ pub use write::{Decimation, McapRecorder, RecordError, RecordingSummary};
 pub enum Recorded {
     /// Handshake.
     Hello(Hello),
-    /// Grain states.
+    /// The grains of one coupling step (positions, velocities, forces).
     GrainStates(GrainStates),
     /// Fluid samples at the grains.
     FluidSamples(FluidSampleSet),

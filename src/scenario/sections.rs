@@ -230,7 +230,7 @@ impl<'de> Deserialize<'de> for TimeStep {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct DemSection {
-    /// Time step.
+    /// The DEM step Δt: `"auto"` (t_c / `contact_time_fraction`) or fixed seconds.
     pub time_step: TimeStep,
     /// t_c/Δt for the automatic step.
     pub contact_time_fraction: Real,

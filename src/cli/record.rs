@@ -7,7 +7,9 @@ use clap::Args;
 use dumpsim::cosim::driver::{DemSide, Observer};
 use dumpsim::cosim::fluid_side::FluidSide;
 use dumpsim::cosim::messages::{Finish, FluidField, FluidSampleSet, GrainStates};
-use dumpsim::record::{stamp_ns, Decimation, McapRecorder, RecordError, Recorded};
+use dumpsim::record::{
+    source_date_epoch_ns, stamp_ns, Decimation, McapRecorder, RecordError, Recorded,
+};
 use dumpsim::replay::View;
 use dumpsim::scenario::barge::Progress;
 use dumpsim::scenario::Scenario;
@@ -55,6 +57,8 @@ pub struct InProcessRecorder {
     /// The first error; the run goes on, and the error is reported at its end.
     pub error: Option<RecordError>,
     field_every: u64,
+    /// `SOURCE_DATE_EPOCH` as read when the recording started.
+    epoch: Option<u64>,
 }
 
 impl InProcessRecorder {
@@ -89,12 +93,13 @@ impl InProcessRecorder {
             view,
             error: None,
             field_every,
+            epoch: source_date_epoch_ns(),
         })
     }
 
     fn put(&mut self, m: Recorded) {
         if let Some(r) = self.rec.as_mut().filter(|_| self.error.is_none()) {
-            let t = stamp_ns(m.sim_time());
+            let t = stamp_ns(self.epoch, m.sim_time());
             if let Err(e) = r.record(&m, t, t) {
                 tracing::error!("{e}; the run goes on without recording");
                 self.error = Some(e);

@@ -121,6 +121,21 @@ pub struct RosTime {
     pub nanosec: u32,
 }
 
+impl RosTime {
+    /// The time `t` (s, ≥ 0) as whole seconds and nanoseconds.
+    pub fn from_seconds(t: f64) -> Self {
+        RosTime {
+            sec: t.floor() as i32,
+            nanosec: ((t - t.floor()) * 1e9).round().min(999_999_999.0) as u32,
+        }
+    }
+
+    /// The time in seconds.
+    pub fn seconds(self) -> f64 {
+        self.sec as f64 + self.nanosec as f64 * 1e-9
+    }
+}
+
 wire_message! {
     /// `rosgraph_msgs/msg/Clock`: the simulated time, for ROS tools with `use_sim_time`.
     #[derive(Debug, Clone, Copy, serde::Serialize, serde::Deserialize, PartialEq)]
@@ -377,5 +392,20 @@ impl CdrField for RosTime {
             sec: r.i32("sec")?,
             nanosec: r.u32("nanosec")?,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ros_time_splits_seconds_as_builtin_interfaces_documents() {
+        // builtin_interfaces/Time: 1.7 s is {sec: 1, nanosec: 7e8}.
+        let t = RosTime::from_seconds(1.7);
+        assert_eq!((t.sec, t.nanosec), (1, 700_000_000));
+        assert!((t.seconds() - 1.7).abs() < 1e-9);
+        // Rounding never carries into a nanosecond field of 1e9.
+        assert_eq!(RosTime::from_seconds(2.999_999_999_9).nanosec, 999_999_999);
     }
 }

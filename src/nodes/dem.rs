@@ -103,10 +103,7 @@ pub(super) fn finish_run(link: &mut DemLink, fin: Finish, last: u64) -> Result<(
 /// Publishes the simulated time on `/clock` (a lost clock message is only logged).
 fn publish_clock(link: &DemLink, t: f64) {
     let clock = RosClock {
-        clock: RosTime {
-            sec: t.floor() as i32,
-            nanosec: ((t - t.floor()) * 1e9).round().min(999_999_999.0) as u32,
-        },
+        clock: RosTime::from_seconds(t),
     };
     if let Err(e) = publish(&link.clock, Topic::Clock, clock) {
         tracing::warn!("{e}");
@@ -146,10 +143,10 @@ pub fn run_dem_node_watched(
     tracing::info!(domain = config.domain, namespace = %config.namespace, "fluid node matched");
     let mut de = DemEndpoint::new();
     let mut pending = de.begin();
-    let mut ended = EndReason::EndTime;
-    let mut last = 0;
     let (mut compute_s, mut wait_s) = (0.0, 0.0);
-    let mut fin = None;
+    // The end the DEM side decided (the final message and why), and the last step published.
+    let mut end: Option<(Finish, EndReason)> = None;
+    let mut last = 0;
     'run: loop {
         let cmds = std::mem::take(&mut pending);
         for c in cmds {
@@ -182,8 +179,7 @@ pub fn run_dem_node_watched(
                     finish,
                     reason,
                 } => {
-                    ended = reason;
-                    fin = Some(finish);
+                    end = Some((finish, reason));
                     pending.extend(commands);
                 }
             }
@@ -192,18 +188,22 @@ pub fn run_dem_node_watched(
             break;
         }
     }
-    let fin = fin.unwrap_or(Finish {
-        version: CONTRACT_VERSION,
-        step: last,
-        time: dem.time_of(last),
-        reason: ended.into(),
-    });
-    finish_run(&mut link, fin, last)?;
+    // Without an end decided the loop can only have run out of commands: an aborted run.
+    let (fin, ended) = end.unwrap_or((
+        Finish {
+            version: CONTRACT_VERSION,
+            step: last,
+            time: dem.time_of(last),
+            reason: FinishReason::Aborted,
+        },
+        EndReason::Failed,
+    ));
+    finish_run(&mut link, fin, fin.step)?;
     watch.acknowledged();
     Ok(DemNodeOutcome {
         fill,
         dump: dem.outcome(ended),
-        intervals: last,
+        intervals: fin.step,
         substeps: dem.substeps,
         compute_s,
         wait_s,

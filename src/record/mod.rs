@@ -79,7 +79,7 @@ impl Recorded {
             Recorded::FluidSamples(m) => Some(m.time),
             Recorded::FluidField(m) => Some(m.time),
             Recorded::Finish(m) => Some(m.time),
-            Recorded::Clock(c) => Some(c.clock.sec as f64 + c.clock.nanosec as f64 * 1e-9),
+            Recorded::Clock(c) => Some(c.clock.seconds()),
             Recorded::Hello(_) => None,
         }
     }
@@ -138,11 +138,11 @@ pub fn source_date_epoch_ns() -> Option<u64> {
 }
 
 /// The time stamp (ns since the Unix epoch) of a record made in process: the wall clock, or with
-/// `SOURCE_DATE_EPOCH` set that instant plus the simulated time `sim_time` (s), so that the same
-/// scenario recorded twice gives the same bytes. (The recorder node stamps arrival times and stays
-/// on the clock.)
-pub fn stamp_ns(sim_time: Option<f64>) -> u64 {
-    match source_date_epoch_ns() {
+/// an `epoch` ([`source_date_epoch_ns`], read once per recording) that instant plus the simulated
+/// time `sim_time` (s), so that the same scenario recorded twice gives the same bytes. (The recorder
+/// node stamps arrival times and stays on the clock.)
+pub fn stamp_ns(epoch: Option<u64>, sim_time: Option<f64>) -> u64 {
+    match epoch {
         Some(epoch) => epoch + (sim_time.unwrap_or(0.0).max(0.0) * 1e9).round() as u64,
         None => now_ns(),
     }

@@ -1,6 +1,6 @@
 //! Writing a recording (layout in [`super`]).
 
-use super::{offered_qos_yaml, stamp_ns, Recorded, Topic};
+use super::{offered_qos_yaml, source_date_epoch_ns, stamp_ns, Recorded, Topic};
 use crate::scenario::Scenario;
 use std::collections::BTreeMap;
 use std::io::{Seek, Write};
@@ -221,7 +221,7 @@ impl<W: Write + Seek> McapRecorder<W> {
             );
         }
         let toml = scenario.to_toml();
-        let t = stamp_ns(None);
+        let t = stamp_ns(source_date_epoch_ns(), None);
         writer
             .attach(&mcap::Attachment {
                 log_time: t,
@@ -292,19 +292,19 @@ impl<W: Write + Seek> McapRecorder<W> {
         st.received += 1;
         // A message of a step already recorded is a resend (the DEM repeats a step until it is
         // answered, and its final message until it is acknowledged): dropped, counted.
-        let expected = st.last_seen.map_or(0, |l| l + 1);
         if let Some(step) = m.step() {
             if st.last_seen.is_some_and(|l| step <= l) {
                 self.summary.duplicates += 1;
                 return Ok(false);
             }
+            if matches!(kind, Topic::GrainStates | Topic::FluidSamples) {
+                let expected = st.last_seen.map_or(0, |l| l + 1);
+                self.summary.missed_steps += step - expected;
+            }
             st.last_seen = Some(step);
         }
         if kind.is_stepped() {
             let step = m.step().unwrap_or(0);
-            if matches!(kind, Topic::GrainStates | Topic::FluidSamples) {
-                self.summary.missed_steps += step - expected.min(step);
-            }
             let index = st.index;
             st.index += 1;
             self.summary.last_step = Some(self.summary.last_step.map_or(step, |l| l.max(step)));

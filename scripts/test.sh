@@ -3,10 +3,11 @@
 # fresh network namespace that has only loopback (../shared/TESTING.md). Extra arguments go to
 # `cargo test`, e.g. `bash scripts/test.sh --test coupled_dump_physics`.
 #
-# Needs: cargo; Debian packages util-linux (unshare), iproute2 (ip), fonts-dejavu-core (figures) and
-# a Python 3 with venv; installed with apt-get when run as root, otherwise named with the command
-# that installs them. The Python readers (tests/python/requirements.txt) go into a virtual environment
-# under target/pyenv. As a normal user the namespace is a user + network namespace (`unshare -rn`).
+# Needs: cargo; Debian packages util-linux (unshare), iproute2 (ip), fonts-dejavu-core (figures),
+# make and perl (the build compiles OpenSSL, for DDS Security) and a Python 3 with venv; installed
+# with apt-get when run as root, otherwise named with the command that installs them. The Python
+# readers (tests/python/requirements.txt) go into a virtual environment under target/pyenv. As a
+# normal user the namespace is a user + network namespace (`unshare -rn`).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export CARGO_TERM_COLOR="${CARGO_TERM_COLOR:-never}"
@@ -24,6 +25,8 @@ have ip || pkgs+=(iproute2)
 [ -f /usr/share/fonts/truetype/dejavu/DejaVuSans.ttf ] || [ -f /usr/share/fonts/TTF/DejaVuSans.ttf ] \
   || pkgs+=(fonts-dejavu-core)
 python3 -c 'import venv, ensurepip' >/dev/null 2>&1 || pkgs+=(python3-venv)
+have make || pkgs+=(make)
+perl -MIPC::Cmd -e 1 >/dev/null 2>&1 || pkgs+=(perl)
 if [ ${#pkgs[@]} -gt 0 ]; then
   if [ "$(id -u)" = 0 ] && have apt-get; then
     echo "installing ${pkgs[*]} (apt-get)"

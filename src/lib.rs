@@ -5,6 +5,7 @@
 //! transport, no clock, no threads, no unseeded randomness. Same scenario and seed, same bits.
 
 pub mod analysis;
+pub mod calendar;
 pub mod cosim;
 pub mod coupling;
 pub mod dem;

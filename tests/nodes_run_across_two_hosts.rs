@@ -29,43 +29,20 @@ fn dem_and_fluid_in_two_namespaces_end_as_the_single_host_run() {
     )
     .unwrap();
     let exe = env!("CARGO_BIN_EXE_dumpsim");
-    let id = std::process::id() % 100_000;
-    let (a, b) = (format!("dsa{id}"), format!("dsb{id}"));
-    let (va, vb) = (format!("va{id}"), format!("vb{id}"));
-    let node = |ns: &str, kind: &str| {
+    let node = |kind: &str| {
         format!(
-            "ip netns exec {ns} env ROS_DOMAIN_ID=58 {exe} node {kind} --discovery subnet --scenario {f} --namespace /hosts --out {d}/{kind}",
+            "env ROS_DOMAIN_ID=58 {exe} node {kind} --discovery subnet --scenario {f} --namespace /hosts --out {d}/{kind} > {d}/{kind}.log 2>&1",
             f = f.display(),
             d = d.display()
         )
     };
-    let script = format!(
-        "set -e; mount -t tmpfs dumpsim-netns /run; \
-         trap 'ip netns del {a} 2>/dev/null; ip netns del {b} 2>/dev/null' EXIT; \
-         ip netns add {a}; ip netns add {b}; \
-         ip link add {va} type veth peer name {vb}; \
-         ip link set {va} netns {a}; ip link set {vb} netns {b}; \
-         ip -n {a} addr add 10.231.0.1/24 dev {va}; ip -n {b} addr add 10.231.0.2/24 dev {vb}; \
-         for n in {a} {b}; do ip -n $n link set lo up; done; \
-         ip -n {a} link set {va} up; ip -n {b} link set {vb} up; \
-         ip -n {a} route add 224.0.0.0/4 dev {va}; ip -n {b} route add 224.0.0.0/4 dev {vb}; \
-         {fluid} > {d}/fluid.log 2>&1 & fp=$!; \
-         {dem} > {d}/dem.log 2>&1; wait $fp; \
-         echo rx_bytes=$(ip netns exec {a} cat /sys/class/net/{va}/statistics/rx_bytes); \
-         echo tx_bytes=$(ip netns exec {a} cat /sys/class/net/{va}/statistics/tx_bytes)",
-        fluid = node(&b, "fluid"),
-        dem = node(&a, "dem"),
-        d = d.display(),
-    );
-    common::require("ip", "apt-get install iproute2");
-    let out = common::unshare(true)
-        .args(["sh", "-c", &script])
-        .output()
-        .expect("unshare runs (util-linux)");
+    let out = common::two_hosts(std::process::id() % 100_000, &node("dem"), &node("fluid"));
     let log = |n: &str| std::fs::read_to_string(d.join(n)).unwrap_or_default();
     let so = String::from_utf8_lossy(&out.stdout).to_string();
     assert!(
-        out.status.success(),
+        out.status.success()
+            && common::printed::<i32>(&so, "a_status=") == 0
+            && common::printed::<i32>(&so, "b_status=") == 0,
         "{so}{}\ndem: {}\nfluid: {}",
         String::from_utf8_lossy(&out.stderr),
         log("dem.log"),
@@ -86,12 +63,7 @@ fn dem_and_fluid_in_two_namespaces_end_as_the_single_host_run() {
     );
     // The grain states (60 grains × 10 arrays × 8 bytes a step) went out over the veth link, the
     // samples came back over it.
-    let bytes = |key: &str| -> u64 {
-        so.lines()
-            .find_map(|l| l.strip_prefix(key))
-            .and_then(|v| v.trim().parse().ok())
-            .unwrap_or_else(|| panic!("no {key} in {so}"))
-    };
+    let bytes = |key: &str| -> u64 { common::printed(&so, key) };
     let steps = dem["intervals"].as_u64().unwrap();
     println!(
         "{steps} steps over the veth link: {} bytes out of the DEM's host, {} bytes in",

@@ -40,6 +40,8 @@ pub struct CheckArgs {
     /// Write the report as JSON here.
     #[arg(long)]
     report: Option<PathBuf>,
+    #[command(flatten)]
+    security: crate::cli::common::SecurityArgs,
 }
 
 #[derive(Default)]
@@ -136,11 +138,12 @@ impl NodeUnderTest {
     }
 }
 
+/// The transport of the check: namespace, discovery, (step, start) time-outs, security flags.
 fn config(
     namespace: &str,
     discovery: Option<Discovery>,
-    step_timeout: f64,
-    start_timeout: f64,
+    (step_timeout, start_timeout): (f64, f64),
+    security: &crate::cli::common::SecurityArgs,
 ) -> anyhow::Result<TransportConfig> {
     anyhow::ensure!(
         step_timeout > 0.0 && start_timeout > 0.0,
@@ -149,7 +152,7 @@ fn config(
     let mut c = TransportConfig::from_env(namespace, discovery)?;
     c.step_timeout = step_timeout;
     c.start_timeout = start_timeout;
-    Ok(c)
+    security.apply(c)
 }
 
 /// Gives a node a moment to exit by itself after the final message, then stops it.
@@ -191,6 +194,8 @@ pub struct ReplayNodeArgs {
     /// Exit with an error unless every answer equals the recorded samples bit for bit.
     #[arg(long)]
     expect_identical: bool,
+    #[command(flatten)]
+    security: crate::cli::common::SecurityArgs,
 }
 
 /// `dumpsim replay-node`: feeds the recorded grain states to a fluid node and compares its
@@ -215,7 +220,12 @@ pub fn replay_node(a: ReplayNodeArgs) -> anyhow::Result<()> {
             Some(_) => {}
         }
     };
-    let config = config(&a.namespace, a.discovery, a.step_timeout, a.start_timeout)?;
+    let config = config(
+        &a.namespace,
+        a.discovery,
+        (a.step_timeout, a.start_timeout),
+        &a.security,
+    )?;
     let mut node = NodeUnderTest::start(&a.fluid_cmd, &scenario, &config, "replay-node")?;
     println!(
         "feeding the grain states of {} (scenario {}) to `{}`",
@@ -269,7 +279,12 @@ pub fn check(a: CheckArgs) -> anyhow::Result<()> {
     anyhow::ensure!(a.end_time > 0.0, "--end-time must be positive");
     let mut s = crate::cli::common::load_scenario(a.scenario.as_ref(), None)?;
     s.run.end_time = s.run.end_time.min(a.end_time);
-    let config = config(&a.namespace, a.discovery, a.step_timeout, a.start_timeout)?;
+    let config = config(
+        &a.namespace,
+        a.discovery,
+        (a.step_timeout, a.start_timeout),
+        &a.security,
+    )?;
     let mut node = NodeUnderTest::start(&a.fluid_cmd, &s, &config, "check")?;
     println!("checking the fluid node `{}`", node.cmd);
     println!(

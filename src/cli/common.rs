@@ -9,6 +9,29 @@ use std::path::PathBuf;
 use std::process::Command;
 use std::time::Instant;
 
+/// DDS Security flags of a node (SROS2 conventions).
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct SecurityArgs {
+    /// Turn DDS Security on with this SROS2 keystore (make one with `dumpsim keystore create DIR`);
+    /// without it, ROS_SECURITY_ENABLE=true and ROS_SECURITY_KEYSTORE do the same.
+    #[arg(long)]
+    pub keystore: Option<PathBuf>,
+    /// The enclave of the keystore this node uses (default `/dumpsim/<role>`, or
+    /// ROS_SECURITY_ENCLAVE_OVERRIDE).
+    #[arg(long)]
+    pub enclave: Option<String>,
+}
+
+impl SecurityArgs {
+    /// Applies the flags to a transport configuration.
+    pub fn apply(
+        &self,
+        c: dumpsim::transport::TransportConfig,
+    ) -> anyhow::Result<dumpsim::transport::TransportConfig> {
+        Ok(c.secured(self.keystore.as_deref(), self.enclave.as_deref())?)
+    }
+}
+
 /// The parser of a flag that takes one of the names of a scenario choice (the names of the
 /// scenario file; `--help` lists them).
 pub fn choice<T: Choice + Clone + Send + Sync>() -> impl clap::builder::TypedValueParser<Value = T>
@@ -33,27 +56,12 @@ pub fn load_scenario(
     Ok(s)
 }
 
-/// UTC `YYYYmmdd-HHMMSS` from the system clock (civil-from-days, H. Hinnant's algorithm).
+/// UTC `YYYYmmdd-HHMMSS` from the system clock.
 pub fn utc_stamp() -> String {
-    let secs = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map(|d| d.as_secs() as i64)
-        .unwrap_or(0);
-    let (days, rem) = (secs.div_euclid(86400), secs.rem_euclid(86400));
-    let z = days + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z - era * 146_097;
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let d = doy - (153 * mp + 2) / 5 + 1;
-    let m = if mp < 10 { mp + 3 } else { mp - 9 };
-    let y = yoe + era * 400 + if m <= 2 { 1 } else { 0 };
+    let c = dumpsim::calendar::civil(dumpsim::calendar::now_unix());
     format!(
-        "{y:04}{m:02}{d:02}-{:02}{:02}{:02}",
-        rem / 3600,
-        rem % 3600 / 60,
-        rem % 60
+        "{:04}{:02}{:02}-{:02}{:02}{:02}",
+        c.year, c.month, c.day, c.hour, c.minute, c.second
     )
 }
 

@@ -56,6 +56,11 @@ enum Command {
     /// Feed the grain states of a recording to a fluid node and compare its answers with the
     /// recorded samples (to debug a swapped node).
     ReplayNode(check::ReplayNodeArgs),
+    /// Create an SROS2 keystore for secured runs (`--keystore`), or add an enclave to one.
+    Keystore {
+        #[command(subcommand)]
+        action: KeystoreAction,
+    },
     /// Print or check scenario files.
     Scenario {
         #[command(subcommand)]
@@ -79,6 +84,27 @@ enum Command {
 }
 
 #[derive(Debug, Subcommand)]
+enum KeystoreAction {
+    /// A new keystore: one certificate authority, governance, and an enclave per node role
+    /// (`/dumpsim/dem`, `/dumpsim/fluid`, `/dumpsim/recorder`). Copy it to every host of the run;
+    /// the `private/` folder holds the CA key, which only the host that adds enclaves needs.
+    Create {
+        /// The keystore folder (refused if it already holds one).
+        dir: PathBuf,
+        /// The enclaves to make, instead of the three default ones (repeatable).
+        #[arg(long)]
+        enclave: Vec<String>,
+    },
+    /// Add an enclave signed by the keystore's CA (e.g. for a swapped fluid node of your own).
+    Add {
+        /// The keystore folder.
+        dir: PathBuf,
+        /// The enclave, e.g. `/lab/fluid`.
+        enclave: String,
+    },
+}
+
+#[derive(Debug, Subcommand)]
 enum ScenarioAction {
     /// Print the embedded default scenario, every key documented with its unit and default.
     Show,
@@ -90,23 +116,55 @@ enum ScenarioAction {
 }
 
 fn init_logging(filter: Option<&str>) {
-    use tracing_subscriber::EnvFilter;
+    use tracing_subscriber::filter::{EnvFilter, LevelFilter, Targets};
+    use tracing_subscriber::layer::SubscriberExt;
+    use tracing_subscriber::util::SubscriberInitExt;
+    use tracing_subscriber::Layer;
     let f = match filter {
         Some(f) => EnvFilter::try_new(f).unwrap_or_else(|_| EnvFilter::new("info")),
         // RustDDS logs every discovery hiccup at warn level; keep it to errors unless asked, and
         // drop two "errors" that are none: leaving a multicast group on an interface that has gone
         // (every shutdown inside a network namespace), and the fragment-repair window being full
-        // (large samples; the repair goes on).
+        // (large samples; the repair goes on). Under DDS Security a few more lines are no failure
+        // (transport::NOISE: a stranger's packets, counted and reported with the refusals by
+        // transport::RefusalLayer; messages before the keys are exchanged; shutdown).
         None => EnvFilter::try_from_default_env().unwrap_or_else(|_| {
             EnvFilter::new(
                 "info,rustdds=error,ros2_client=error,rustdds::network::udp_listener=off,rustdds::structure::sequence_number=off",
             )
         }),
     };
-    let _ = tracing_subscriber::fmt()
-        .with_env_filter(f)
-        .with_writer(std::io::stderr)
+    let quiet = filter.is_none();
+    let refusals = Targets::new()
+        .with_target("rustdds::discovery::secure_discovery", LevelFilter::INFO)
+        .with_target("rustdds::rtps::message_receiver", LevelFilter::ERROR);
+    let _ = tracing_subscriber::registry()
+        .with(
+            tracing_subscriber::fmt::layer()
+                .with_writer(move || QuietStderr { quiet })
+                .with_filter(f),
+        )
+        .with(dumpsim::transport::RefusalLayer.with_filter(refusals))
         .try_init();
+}
+
+/// Standard error for the log, leaving out the lines RustDDS writes that are no failure
+/// (`transport::NOISE`) unless `--log` asked for everything. The formatter writes one event per
+/// `write`, so a line is dropped or written whole.
+struct QuietStderr {
+    quiet: bool,
+}
+
+impl std::io::Write for QuietStderr {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        if self.quiet && dumpsim::transport::is_noise(&String::from_utf8_lossy(buf)) {
+            return Ok(buf.len());
+        }
+        std::io::stderr().write(buf)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        std::io::stderr().flush()
+    }
 }
 
 /// Entry point: runs the command and turns an error into a message and exit code 1.
@@ -116,6 +174,7 @@ pub fn main() -> ExitCode {
     let result = match cli.command {
         Command::Run(args) => run::run(args),
         Command::Scenario { action } => scenario(action),
+        Command::Keystore { action } => keystore(action),
         Command::Fluid { case } => fluid::fluid(case),
         Command::Sweep(args) => sweep::sweep(args),
         Command::Node { kind } => node::node(kind),
@@ -126,6 +185,9 @@ pub fn main() -> ExitCode {
         Command::CheckFluidNode(args) => check::check(args),
         Command::ReplayNode(args) => check::replay_node(args),
     };
+    for line in dumpsim::transport::refusal_report() {
+        eprintln!("{line}");
+    }
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
@@ -178,6 +240,37 @@ fn recover(input: &std::path::Path, output: Option<PathBuf>) -> anyhow::Result<(
             "not carried over: attachments {}",
             r.dropped_attachments.join(", ")
         );
+    }
+    Ok(())
+}
+
+fn keystore(action: KeystoreAction) -> anyhow::Result<()> {
+    use dumpsim::transport::keystore;
+    match action {
+        KeystoreAction::Create { dir, enclave } => {
+            let names: Vec<&str> = if enclave.is_empty() {
+                keystore::DEFAULT_ENCLAVES.to_vec()
+            } else {
+                enclave.iter().map(String::as_str).collect()
+            };
+            let made = keystore::create(&dir, &names)?;
+            println!(
+                "keystore {} (CA in public/ and private/):",
+                made.root.display()
+            );
+            for (name, d) in names.iter().zip(&made.enclaves) {
+                println!("  enclave {name:<20} {}", d.display());
+            }
+            println!(
+                "run secured with `dumpsim run --keystore {}` or `dumpsim node … --keystore {}` on every host",
+                dir.display(),
+                dir.display()
+            );
+        }
+        KeystoreAction::Add { dir, enclave } => {
+            let d = keystore::add_enclave(&dir, &enclave)?;
+            println!("enclave {enclave} {}", d.display());
+        }
     }
     Ok(())
 }

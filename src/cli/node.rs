@@ -51,6 +51,8 @@ pub struct NodeArgs {
     /// them). The results are the same bits for any count. The fluid solver runs on one.
     #[arg(long)]
     threads: Option<usize>,
+    #[command(flatten)]
+    security: crate::cli::common::SecurityArgs,
 }
 
 /// Options of the recorder node.
@@ -90,7 +92,7 @@ fn config(a: &NodeArgs) -> anyhow::Result<TransportConfig> {
     c.start_timeout = a.start_timeout;
     c.field_every = a.field_every;
     c.wait_for_recorder = a.wait_for_recorder;
-    Ok(c)
+    a.security.apply(c)
 }
 
 fn write(out: &Option<PathBuf>, name: &str, json: String) -> anyhow::Result<()> {

@@ -48,6 +48,10 @@ pub struct RunArgs {
     /// Discovery range of the nodes; default loopback only.
     #[arg(long, value_parser = choice::<dumpsim::transport::Discovery>())]
     discovery: Option<dumpsim::transport::Discovery>,
+    /// Run the nodes with DDS Security on this SROS2 keystore (each in its enclave
+    /// `/dumpsim/<role>`; make one with `dumpsim keystore create DIR`).
+    #[arg(long, conflicts_with = "in_process")]
+    keystore: Option<std::path::PathBuf>,
     /// Do not put the two nodes on one CPU when they run one thread each. (With the serial exchange
     /// they never compute at the same time, and sharing a core keeps their caches warm.)
     #[arg(long)]

@@ -35,11 +35,14 @@ pub struct TransportConfig {
     /// The DEM waits for a recorder's `Hello` (role `recorder`) before step 0, so that the
     /// recording starts at the first step.
     pub wait_for_recorder: bool,
+    /// DDS Security (SROS2 keystore and enclave); `None`: off.
+    pub security: Option<super::Security>,
 }
 
 impl TransportConfig {
-    /// From the flags, falling back on `ROS_DOMAIN_ID`, `ROS_AUTOMATIC_DISCOVERY_RANGE` and
-    /// `ROS_LOCALHOST_ONLY`.
+    /// From the flags, falling back on `ROS_DOMAIN_ID`, `ROS_AUTOMATIC_DISCOVERY_RANGE`,
+    /// `ROS_LOCALHOST_ONLY` and the `ROS_SECURITY_*` variables (see [`super::Security::resolve`];
+    /// [`Self::secured`] applies the `--keystore` and `--enclave` flags).
     pub fn from_env(namespace: &str, discovery: Option<Discovery>) -> Result<Self, TransportError> {
         let domain = match std::env::var("ROS_DOMAIN_ID") {
             Ok(v) if !v.trim().is_empty() => v
@@ -90,6 +93,24 @@ impl TransportConfig {
             start_timeout: 60.0,
             field_every: 20,
             wait_for_recorder: false,
+            security: super::Security::resolve(None, None)?,
         })
+    }
+
+    /// Applies the `--keystore` / `--enclave` flags: a keystore given turns security on (enforced);
+    /// an enclave alone renames the enclave of security set by the environment.
+    pub fn secured(
+        mut self,
+        keystore: Option<&std::path::Path>,
+        enclave: Option<&str>,
+    ) -> Result<Self, TransportError> {
+        if keystore.is_some() {
+            self.security = super::Security::resolve(keystore, enclave)?;
+        } else if let (Some(e), Some(s)) = (enclave, self.security.as_mut()) {
+            crate::transport::keystore::check_enclave(e)
+                .map_err(|err| TransportError::Security(err.to_string()))?;
+            s.enclave = Some(e.to_string());
+        }
+        Ok(self)
     }
 }

@@ -1,4 +1,4 @@
-//! One node's DDS participant (bound to the discovery range), its topics with the run's QoS, and
+//! One node's DDS participant (bound to the discovery range, secured when a keystore is given), its topics with the run's QoS, and
 //! the inbox that waits for a message without spinning.
 
 use super::{Discovery, TransportConfig, TransportError};
@@ -23,7 +23,9 @@ fn qos() -> QosProfile {
 pub struct Endpoint {
     /// Domain, namespace, discovery range and time-outs of this node.
     pub config: TransportConfig,
-    // Fields drop in order: the node before the context that owns the participant.
+    // Fields drop in order: the authentication watcher, then the node, then the context that owns
+    // the participant.
+    _auth: Option<super::security::AuthWatch>,
     pub(super) node: Node,
     _context: Context,
 }
@@ -39,7 +41,16 @@ impl Endpoint {
         if config.discovery == Discovery::Localhost {
             b = b.with_only_networks([IpAddr::V4(Ipv4Addr::LOCALHOST)]);
         }
+        let secured = match &config.security {
+            Some(s) => s.files(name)?,
+            None => None,
+        };
+        let is_secured = secured.is_some();
+        if let Some(files) = secured {
+            b = b.builtin_security(files);
+        }
         let dp = b.build().map_err(setup)?;
+        let auth = is_secured.then(|| super::security::AuthWatch::start(dp.status_listener()));
         let context = Context::from_domain_participant(dp).map_err(setup)?;
         let node = context
             .new_node(
@@ -49,6 +60,7 @@ impl Endpoint {
             .map_err(setup)?;
         Ok(Self {
             config,
+            _auth: auth,
             node,
             _context: context,
         })

@@ -16,19 +16,30 @@
 //!   step arrive, and the fluid answers a repeated step with the samples it already computed; the
 //!   protocol ignores the duplicates, so nothing is applied twice.
 //!
+//! * DDS Security (SROS2) when a keystore is given: `--keystore DIR` or `ROS_SECURITY_ENABLE` /
+//!   `ROS_SECURITY_KEYSTORE`; each node uses the enclave `/dumpsim/<role>` of the keystore
+//!   ([`Security`]), and [`keystore::create`] writes one.
+//!
 //! Files: [`config`] (domain, namespace, discovery), [`endpoint`] (participant, QoS, inbox),
-//! [`links`] (each role's topics and the handshake).
+//! [`links`] (each role's topics and the handshake), [`security`] (keystore and enclave of a
+//! node, refusals), [`keystore`] (creating a keystore).
 
 pub use crate::cosim::messages::Hello;
 
 mod config;
 mod endpoint;
+pub mod keystore;
 mod links;
+mod security;
 
 pub use config::{Discovery, TransportConfig};
 use endpoint::setup;
 pub use endpoint::{publish, Endpoint, Inbox};
 pub use links::{handshake, DemLink, FluidLink, Greet, RecorderLink};
+pub use security::{
+    is_noise, refusal_report, refusals, unprotected_dropped, Refusal, RefusalLayer, Security,
+    Strategy, ENCLAVE_FILES, NOISE,
+};
 
 /// Errors of the transport.
 #[derive(Debug, thiserror::Error)]
@@ -46,6 +57,9 @@ pub enum TransportError {
         /// What is allowed.
         allowed: &'static str,
     },
+    /// DDS Security cannot be set up as asked (keystore, enclave).
+    #[error("DDS security: {0}")]
+    Security(String),
     /// Publishing failed.
     #[error("cannot publish on {topic}: {message}")]
     Publish {

@@ -239,3 +239,44 @@ pub fn record_in_process_stamped(
     );
     rec
 }
+
+/// Two "hosts" for a test: in a fresh network and mount namespace of the test's own, two network
+/// namespaces `dsa<tag>` and `dsb<tag>` joined by a veth pair (10.231.0.1 and .2, multicast routed
+/// over it, addresses only inside them). `host_b` is started in the background in the second,
+/// then `host_a` runs in the first; both are `sh` command lines, run through `ip netns exec`.
+/// The script then waits for `host_b` and prints `a_status=`, `b_status=` and the first host's
+/// `rx_bytes=` / `tx_bytes=` on the link. Returns the output of the whole script.
+pub fn two_hosts(tag: u32, host_a: &str, host_b: &str) -> std::process::Output {
+    require("unshare", "apt-get install util-linux");
+    require("ip", "apt-get install iproute2");
+    let (a, b) = (format!("dsa{tag}"), format!("dsb{tag}"));
+    let (va, vb) = (format!("va{tag}"), format!("vb{tag}"));
+    let script = format!(
+        "set -e; mount -t tmpfs dumpsim-netns /run; \
+         trap 'ip netns del {a} 2>/dev/null; ip netns del {b} 2>/dev/null' EXIT; \
+         ip netns add {a}; ip netns add {b}; \
+         ip link add {va} type veth peer name {vb}; \
+         ip link set {va} netns {a}; ip link set {vb} netns {b}; \
+         ip -n {a} addr add 10.231.0.1/24 dev {va}; ip -n {b} addr add 10.231.0.2/24 dev {vb}; \
+         for n in {a} {b}; do ip -n $n link set lo up; done; \
+         ip -n {a} link set {va} up; ip -n {b} link set {vb} up; \
+         ip -n {a} route add 224.0.0.0/4 dev {va}; ip -n {b} route add 224.0.0.0/4 dev {vb}; \
+         set +e; \
+         ip netns exec {b} sh -c '{host_b}' & bp=$!; \
+         ip netns exec {a} sh -c '{host_a}'; echo a_status=$?; wait $bp; echo b_status=$?; \
+         echo rx_bytes=$(ip netns exec {a} cat /sys/class/net/{va}/statistics/rx_bytes); \
+         echo tx_bytes=$(ip netns exec {a} cat /sys/class/net/{va}/statistics/tx_bytes)",
+    );
+    unshare(true)
+        .args(["sh", "-c", &script])
+        .output()
+        .expect("unshare runs (util-linux)")
+}
+
+/// The value printed as `key<value>` on a line of `text` (as [`two_hosts`] prints them).
+pub fn printed<T: std::str::FromStr>(text: &str, key: &str) -> T {
+    text.lines()
+        .find_map(|l| l.strip_prefix(key))
+        .and_then(|v| v.trim().parse().ok())
+        .unwrap_or_else(|| panic!("no {key} in {text}"))
+}

@@ -66,7 +66,8 @@ pub(super) fn launch(args: &RunArgs, scenario: &Scenario, out: &Path) -> anyhow:
     })
 }
 
-/// The flags every node gets: scenario, namespace, output folder, threads, memory limit, discovery.
+/// The flags every node gets: scenario, namespace, output folder, threads, memory limit, discovery,
+/// keystore.
 fn node_args(args: &RunArgs, scen: &Path, ns: &str, out: &Path) -> Vec<String> {
     let mut common: Vec<String> = vec![
         "--scenario".into(),
@@ -84,6 +85,9 @@ fn node_args(args: &RunArgs, scen: &Path, ns: &str, out: &Path) -> Vec<String> {
     }
     if let Some(d) = args.discovery {
         common.extend(["--discovery".into(), d.name().into()]);
+    }
+    if let Some(k) = &args.keystore {
+        common.extend(["--keystore".into(), k.display().to_string()]);
     }
     common
 }

@@ -13,8 +13,12 @@
 //! * Refusals: RustDDS does not report a participant it refused through its status events when the
 //!   stranger has no security at all, only in its log. [`RefusalLayer`] is a `tracing` layer that
 //!   reads the secure-discovery log and keeps, per refused participant (its GUID prefix), the first
-//!   reason; it also counts the unprotected RTPS messages dropped. [`refusals`] returns them for
-//!   the node's report.
+//!   reason; it also counts the unprotected RTPS messages dropped. A stranger whose identity another
+//!   CA signed is not refused by name either: its handshake never completes. A watcher thread
+//!   (`AuthWatch`) reads the participant's status events and keeps each remote participant's last
+//!   authentication status. [`refusals`] returns both for the node's report.
+//! * Noise: [`NOISE`] lists the RustDDS log lines of a secured participant that are no failure;
+//!   the command line leaves them out of the user's view ([`is_noise`]) unless `--log` is given.
 
 use super::keystore;
 use super::TransportError;

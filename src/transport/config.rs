@@ -98,19 +98,14 @@ impl TransportConfig {
     }
 
     /// Applies the `--keystore` / `--enclave` flags: a keystore given turns security on (enforced);
-    /// an enclave alone renames the enclave of security set by the environment.
+    /// an enclave alone renames the enclave of security set by the environment
+    /// ([`super::Security::resolve`]).
     pub fn secured(
         mut self,
         keystore: Option<&std::path::Path>,
         enclave: Option<&str>,
     ) -> Result<Self, TransportError> {
-        if keystore.is_some() {
-            self.security = super::Security::resolve(keystore, enclave)?;
-        } else if let (Some(e), Some(s)) = (enclave, self.security.as_mut()) {
-            crate::transport::keystore::check_enclave(e)
-                .map_err(|err| TransportError::Security(err.to_string()))?;
-            s.enclave = Some(e.to_string());
-        }
+        self.security = super::Security::resolve(keystore, enclave)?;
         Ok(self)
     }
 }

@@ -120,15 +120,27 @@ fn write(path: &Path, bytes: &[u8]) -> Result<(), KeystoreError> {
     std::fs::write(path, bytes).map_err(io)
 }
 
+/// Writes a private key, readable by its owner only from the moment the file exists.
 fn write_private(path: &Path, bytes: &[u8]) -> Result<(), KeystoreError> {
-    write(path, bytes)?;
-    use std::os::unix::fs::PermissionsExt;
-    std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o600)).map_err(|source| {
-        KeystoreError::Io {
+    use std::io::Write;
+    use std::os::unix::fs::OpenOptionsExt;
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir).map_err(|source| KeystoreError::Io {
+            path: dir.to_path_buf(),
+            source,
+        })?;
+    }
+    std::fs::OpenOptions::new()
+        .write(true)
+        .create(true)
+        .truncate(true)
+        .mode(0o600)
+        .open(path)
+        .and_then(|mut f| f.write_all(bytes))
+        .map_err(|source| KeystoreError::Io {
             path: path.to_path_buf(),
             source,
-        }
-    })
+        })
 }
 
 fn read(path: &Path) -> Result<Vec<u8>, KeystoreError> {
@@ -396,6 +408,12 @@ mod tests {
             let key =
                 PKey::private_key_from_pem(&std::fs::read(dir.join("key.pem")).unwrap()).unwrap();
             assert!(cert.public_key().unwrap().public_eq(&key));
+            use std::os::unix::fs::PermissionsExt;
+            let mode = std::fs::metadata(dir.join("key.pem"))
+                .unwrap()
+                .permissions()
+                .mode();
+            assert_eq!(mode & 0o077, 0, "key.pem is readable by others: {mode:o}");
             // The permissions document verifies against the CA and says what the XML says.
             let smime = std::fs::read(dir.join("permissions.p7s")).unwrap();
             let (p7, content) = Pkcs7::from_smime(&smime).unwrap();

@@ -5,7 +5,7 @@ It implements the contract of msgs/README.md from that page alone:
 * DDS topics `rt<ns>/hello`, `rt<ns>/grain_states`, `rt<ns>/fluid_samples`, `rt<ns>/finish`
   (ROS 2's name mangling of `<ns>/…`), types `dumpsim_msgs::msg::dds_::<Type>_`, reliable,
   volatile, keep-last 32, XCDR1 (plain CDR) encoding;
-* handshake: publish Hello(role "fluid", version 1, the scenario digest) until the DEM's first
+* handshake: publish Hello(role "fluid", version 2, the scenario digest) until the DEM's first
   grain states arrive; the digest is FNV-1a 64 of the scenario file's bytes;
 * every GrainStates of step k is answered by FluidSamples of step k with one entry per grain; a
   repeated step is answered again with the same samples;
@@ -46,7 +46,7 @@ from cyclonedds.sub import DataReader  # noqa: E402
 from cyclonedds.topic import Topic  # noqa: E402
 from cyclonedds.util import duration  # noqa: E402
 
-CONTRACT_VERSION = 1
+CONTRACT_VERSION = 2
 
 
 @dataclass
@@ -163,7 +163,7 @@ def main() -> int:
             if answered is not None and s.step != answered.step + 1:
                 print(f"ignored grain states of step {s.step} (expected {answered.step + 1})", file=sys.stderr)
                 continue
-            n = len(s.ids)
+            n = len(s.x)  # ids, diameter, density travel only at step 0 (contract version 2)
             answered = FluidSamples(CONTRACT_VERSION, s.step, s.time, [0.0] * n, [0.0] * n, [rho_w] * n)
             samples_out.write(answered)
         if got:

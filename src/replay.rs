@@ -437,7 +437,7 @@ impl View {
 /// diameter that is not positive or exceeds the tank. Such values come only from a damaged file;
 /// analysing them would ask for absurd amounts of memory (a deposit binned over 10^300 m).
 fn check_grains(g: &GrainStates, s: &Scenario) -> Result<(), ReplayError> {
-    g.validate()
+    g.validate_recorded()
         .map_err(|e| ReplayError::Message(format!("grain states: {e}")))?;
     let w = s.tank.width;
     let top = s.water.depth + s.barge.bottom_height + s.barge.wall_height;

@@ -54,6 +54,10 @@ fn check(p: &Path) -> serde_json::Value {
     let m = &v["mcap"];
     assert_eq!(m["profile"], "ros2");
     assert_eq!(m["grain_lengths_ok"], true);
+    assert_eq!(
+        m["statics_once_ok"], true,
+        "ids, diameters and densities only in the first grain states"
+    );
     assert_eq!(m["field_shapes_ok"], true);
     let their_steps: Vec<u64> = m["grain_steps"]
         .as_array()

@@ -11,6 +11,7 @@ mod common;
 use dumpsim::cosim::messages::{
     Finish, FinishReason, FluidField, FluidSampleSet, GrainStates, Hello, RosClock, RosTime,
 };
+use dumpsim::cosim::wire::WireMessage;
 use dumpsim::record::{Decimation, McapRecorder, ReadItem, Recorded, RecordingReader, Topic};
 use dumpsim::scenario::Scenario;
 use std::io::Cursor;
@@ -236,7 +237,10 @@ fn the_file_has_the_ros2_profile_schemas_channels_and_metadata() {
         assert!(bag.contains(needle), "missing `{needle}` in\n{bag}");
     }
     assert_eq!(meta["dumpsim"]["scenario"], "paper-10cm");
-    assert_eq!(meta["dumpsim"]["contract_version"], "1");
+    assert_eq!(
+        meta["dumpsim"]["contract_version"],
+        dumpsim::cosim::messages::CONTRACT_VERSION.to_string()
+    );
 }
 
 #[test]
@@ -458,4 +462,79 @@ fn a_scenario_recorded_twice_with_source_date_epoch_gives_the_same_bytes() {
         assert_eq!(log, epoch * 1_000_000_000 + (t * 1e9).round() as u64);
     }
     let _ = std::fs::remove_dir_all(&base);
+}
+
+/// The grain-states payloads as stored, decoded from the file's bytes with the mcap crate.
+fn stored_grain_states(bytes: &[u8]) -> Vec<GrainStates> {
+    mcap::MessageStream::new(bytes)
+        .unwrap()
+        .map(|m| m.unwrap())
+        .filter(|m| m.channel.topic.ends_with("/grain_states"))
+        .map(|m| GrainStates::from_cdr(&m.data).unwrap())
+        .collect()
+}
+
+#[test]
+fn grain_ids_diameters_and_densities_are_stored_once_and_read_back_in_every_message() {
+    // As the DEM node sends them (contract version 2): whole at step 0, without statics later.
+    let sent: Vec<GrainStates> = (0..=6)
+        .map(|k| grains(k, 4).for_the_wire().into_owned())
+        .collect();
+    assert!(sent[0].carries_statics() && sent[1..].iter().all(|g| g.ids.is_empty()));
+    let msgs: Vec<Recorded> = sent.iter().cloned().map(Recorded::GrainStates).collect();
+    let d = Decimation::parse("grain_states=2").unwrap();
+    let (bytes, _) = write(&msgs, d);
+    let stored = stored_grain_states(&bytes);
+    assert_eq!(
+        stored.iter().map(|g| g.step).collect::<Vec<_>>(),
+        vec![0, 2, 4, 6]
+    );
+    assert_eq!(stored[0].ids, vec![0, 1, 2, 3]);
+    assert_eq!(stored[0].diameter, vec![0.003; 4]);
+    assert!(stored[1..]
+        .iter()
+        .all(|g| g.ids.is_empty() && g.diameter.is_empty() && g.density.is_empty()));
+    // Our reader hands every message back whole: equal to the grain states the DEM computed.
+    let (items, _) = read_all(&bytes);
+    let back: Vec<GrainStates> = items
+        .into_iter()
+        .filter_map(|i| match i {
+            ReadItem::Message {
+                message: Recorded::GrainStates(g),
+                ..
+            } => Some(g),
+            _ => None,
+        })
+        .collect();
+    let whole: Vec<GrainStates> = [0, 2, 4, 6].iter().map(|&k| grains(k, 4)).collect();
+    assert_eq!(back, whole);
+
+    // A recorder given whole messages (the in-process run) stores the statics once as well.
+    let whole_msgs: Vec<Recorded> = (0..=3)
+        .map(|k| Recorded::GrainStates(grains(k, 4)))
+        .collect();
+    let (bytes, _) = write(&whole_msgs, Decimation::default());
+    let stored = stored_grain_states(&bytes);
+    assert_eq!(
+        stored.iter().map(|g| g.ids.len()).collect::<Vec<_>>(),
+        vec![4, 0, 0, 0]
+    );
+
+    // A stream that never carried them (a recorder that missed step 0): the reader says so.
+    let late: Vec<Recorded> = (3..=4)
+        .map(|k| Recorded::GrainStates(grains(k, 4).without_statics()))
+        .collect();
+    let (bytes, _) = write(&late, Decimation::default());
+    let mut r = RecordingReader::new(Cursor::new(&bytes[..]), "late.mcap");
+    let e = loop {
+        match r.next_item() {
+            Ok(Some(_)) => continue,
+            Ok(None) => panic!("a recording without grain ids read as whole"),
+            Err(e) => break e.to_string(),
+        }
+    };
+    assert!(
+        e.contains("late.mcap") && e.contains("step 3") && e.contains("none came before"),
+        "{e}"
+    );
 }

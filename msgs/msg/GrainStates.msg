@@ -1,16 +1,18 @@
 # Grain states at the end of coupling interval `step` (t = step * interval), published by the DEM.
 # Flat arrays, one entry per grain, all in the same grain order. SI units.
-uint32 version          # contract version (1)
+# ids, diameter and density do not change during a run: they are filled in the grain states of step 0
+# (every copy of them) and empty in all later ones; keep those of step 0 (contract version 2).
+uint32 version          # contract version (2)
 uint64 step             # coupling step index
 float64 time            # simulated time (s)
-uint32[] ids            # stable grain ids
+uint32[] ids            # stable grain ids (step 0 only)
 float64[] x             # centre x (m)
 float64[] z             # centre z, up (m)
 float64[] vx            # velocity x (m/s)
 float64[] vz            # velocity z (m/s)
 float64[] omega         # angular velocity about y, anticlockwise in the x-z plane (rad/s)
-float64[] diameter      # diameter (m)
-float64[] density       # material density (kg/m^3)
+float64[] diameter      # diameter (m) (step 0 only)
+float64[] density       # material density (kg/m^3) (step 0 only)
 float64[] fluid_fx      # fluid force on the grain averaged over the interval that ended, x (N)
 float64[] fluid_fz      # same, z (N)
 float64[] contact_fz    # vertical contact force averaged over the interval that ended (N)

@@ -27,11 +27,19 @@ pub enum BenchWhich {
         #[arg(long, default_value_t = 2)]
         segments: usize,
     },
-    /// The default barge dump (coupled, in process): wall time, real-time factor, DEM/fluid/coupling split.
+    /// The default barge dump (coupled, in process): wall time, real-time factor, DEM/fluid/coupling
+    /// split; with `--nodes`, as two node processes (`dumpsim run`), with the time of the exchange.
     Dump {
-        /// Water depths (m), comma-separated.
-        #[arg(long, value_delimiter = ',', default_value = "0.10")]
+        /// Water depths (m), comma-separated (default: the scenario's).
+        #[arg(long, value_delimiter = ',')]
         depths: Vec<f64>,
+        /// Scenario (default: the embedded default), e.g. recordings/large-10k.toml.
+        #[arg(long)]
+        scenario: Option<std::path::PathBuf>,
+        /// Run the DEM and the fluid as two node processes over DDS (run it in a network namespace)
+        /// and split the wall time into DEM, fluid, exchange and other (fill, start-up, discovery).
+        #[arg(long)]
+        nodes: bool,
         /// Override the coupling mode.
         #[arg(long, value_parser = crate::cli::common::choice::<dumpsim::scenario::CouplingMode>())]
         coupling: Option<dumpsim::scenario::CouplingMode>,
@@ -112,9 +120,23 @@ pub fn bench(which: BenchWhich) -> anyhow::Result<()> {
         }
         BenchWhich::Dump {
             depths,
+            scenario,
+            nodes,
             coupling,
             threads,
-        } => bench_dump(&depths, coupling, threads),
+        } => {
+            let s = crate::cli::common::load_scenario(scenario.as_ref(), coupling)?;
+            let depths = if depths.is_empty() {
+                vec![s.water.depth]
+            } else {
+                depths
+            };
+            if nodes {
+                bench_dump_nodes(&s, &depths, threads)
+            } else {
+                bench_dump(&s, &depths, threads)
+            }
+        }
         BenchWhich::Transport {
             grains,
             rounds,
@@ -285,14 +307,14 @@ fn bench_tank(
 }
 
 fn bench_dump(
+    scenario: &dumpsim::scenario::Scenario,
     depths: &[f64],
-    coupling: Option<dumpsim::scenario::CouplingMode>,
     threads: Option<usize>,
 ) -> anyhow::Result<()> {
     use dumpsim::cosim::driver::{run_coupled_on, Clock, Quiet};
     let workers = dumpsim::threads::workers(threads)?;
     for &d in depths {
-        let mut s = crate::cli::common::load_scenario(None, coupling)?;
+        let mut s = scenario.clone();
         s.water.depth = d;
         s.validate()?;
         let mut clock = crate::cli::common::WallClock::start();
@@ -318,6 +340,95 @@ fn bench_dump(
             (nx * nz) as f64 * o.fluid_steps as f64 / t.fluid.max(1e-9) / 1e6,
             o.mean_pressure_iterations
         );
+    }
+    Ok(())
+}
+
+/// `bench dump --nodes`: each depth as `dumpsim run` (two node processes), the wall time split
+/// from the nodes' own accounts (`dem.json`, `fluid.json`): DEM = its advancing, fluid = its
+/// commands, exchange = the DEM's waiting for samples less the fluid's time from taking the grain
+/// states to publishing the samples (serial exchange: the DEM waits while the fluid answers),
+/// other = the rest (fill, start-up, discovery, output).
+fn bench_dump_nodes(
+    scenario: &dumpsim::scenario::Scenario,
+    depths: &[f64],
+    threads: Option<usize>,
+) -> anyhow::Result<()> {
+    use anyhow::Context;
+    let exe = std::env::current_exe()?;
+    for &d in depths {
+        let mut s = scenario.clone();
+        s.water.depth = d;
+        s.validate()?;
+        let dir =
+            std::env::temp_dir().join(format!("dumpsim-bench-dump-{}-{d}", std::process::id()));
+        std::fs::create_dir_all(&dir)?;
+        let file = dir.join("scenario.toml");
+        std::fs::write(&file, s.to_toml())?;
+        let out = dir.join("run");
+        let mut cmd = std::process::Command::new(&exe);
+        cmd.args([
+            "run",
+            "--quiet",
+            "--no-snapshots",
+            "--no-record",
+            "--scenario",
+        ])
+        .arg(&file)
+        .arg("--out")
+        .arg(&out)
+        .stdout(std::process::Stdio::null());
+        if let Some(t) = threads {
+            cmd.args(["--threads", &t.to_string()]);
+        }
+        let t0 = Instant::now();
+        let st = cmd.status().context("cannot start `dumpsim run`")?;
+        let wall = t0.elapsed().as_secs_f64();
+        anyhow::ensure!(
+            st.success(),
+            "the run at h = {d} m failed; see {}",
+            out.display()
+        );
+        let read = |name: &str| -> anyhow::Result<serde_json::Value> {
+            let p = out.join(name);
+            let t = std::fs::read_to_string(&p).with_context(|| format!("no {}", p.display()))?;
+            serde_json::from_str(&t).with_context(|| format!("cannot read {}", p.display()))
+        };
+        let (dem, fluid) = (read("dem.json")?, read("fluid.json")?);
+        let num = |v: &serde_json::Value, k: &str| v[k].as_f64().unwrap_or(0.0);
+        let (dem_s, wait_s, fluid_s) = (
+            num(&dem, "compute_s"),
+            num(&dem, "wait_s"),
+            num(&fluid, "compute_s"),
+        );
+        let answer_s = num(&fluid, "answer_s");
+        tracing::debug!(dem_s, wait_s, fluid_s, answer_s, "node accounts");
+        // The DEM waits while the fluid answers (serial exchange); the rest of its wait is the
+        // exchange. The fluid's work after publishing (fields) overlaps the DEM's next interval.
+        // On one shared CPU (the launcher pins loads of one chunk) the fluid's clock also runs while
+        // the DEM, woken by the samples, holds the CPU: the difference can come out negative.
+        let exchange = (wait_s - answer_s).max(0.0);
+        let other = wall - dem_s - fluid_s - exchange;
+        let simulated = num(&dem["dump"], "simulated_time");
+        let grains = dem["dump"]["grains"].as_u64().unwrap_or(0);
+        let steps = dem["intervals"].as_u64().unwrap_or(0);
+        let pct = |x: f64| 100.0 * x / wall;
+        println!(
+            "dumpsim bench dump --nodes: h = {d} m, {grains} grains, two node processes: {simulated:.3} s simulated ({steps} coupling steps) in {wall:.2} s wall, real-time factor {:.3}",
+            simulated / wall
+        );
+        println!(
+            "  node accounts: DEM advancing {dem_s:.2} s, waiting for samples {wait_s:.2} s; fluid from grain states to samples {answer_s:.2} s, computing {fluid_s:.2} s"
+        );
+        println!(
+            "  split: DEM {dem_s:.2} s ({:.1} %), fluid {fluid_s:.2} s ({:.1} %), exchange {exchange:.2} s ({:.1} %, {:.2} ms a step), other {other:.2} s ({:.1} %: fill, start-up, discovery)",
+            pct(dem_s),
+            pct(fluid_s),
+            pct(exchange),
+            1e3 * exchange / (steps.max(1) + 1) as f64,
+            pct(other)
+        );
+        let _ = std::fs::remove_dir_all(&dir);
     }
     Ok(())
 }
@@ -381,7 +492,7 @@ fn bench_transport(grains: &[usize], rounds: usize, no_dump: bool) -> anyhow::Re
         let warm = 10;
         for r in 0..rounds + warm {
             step += 1;
-            let msg = mk(step);
+            let msg = mk(step).for_the_wire().into_owned();
             let t = Instant::now();
             publish(&dem.states, Topic::GrainStates, msg)?;
             let deadline = t + Duration::from_secs(if r < warm { 10 } else { 5 });
@@ -391,7 +502,11 @@ fn bench_transport(grains: &[usize], rounds: usize, no_dump: bool) -> anyhow::Re
                     Some(_) => continue,
                     None if r < warm => {
                         // Discovery may still be under way: send again.
-                        publish(&dem.states, Topic::GrainStates, mk(step))?;
+                        publish(
+                            &dem.states,
+                            Topic::GrainStates,
+                            mk(step).for_the_wire().into_owned(),
+                        )?;
                         continue;
                     }
                     None => anyhow::bail!("no answer to round {r} with {n} grains within 5 s"),
@@ -404,7 +519,8 @@ fn bench_transport(grains: &[usize], rounds: usize, no_dump: bool) -> anyhow::Re
         rtt.sort_by(|a, b| a.total_cmp(b));
         let med = rtt[rtt.len() / 2];
         let p99 = rtt[((rtt.len() as f64 * 0.99) as usize).min(rtt.len() - 1)];
-        let bytes = 4 + 24 + 4 + 4 * n + 10 * (4 + 8 * n);
+        // As they travel after step 0 (contract version 2): ids, diameters and densities empty.
+        let bytes = 4 + 24 + 4 + 8 * (4 + 8 * n) + 2 * 4;
         println!("  {n:>7} grains ({:.2} MB of grain states): round trip median {:.3} ms, p99 {:.3} ms over {rounds} rounds", bytes as f64 / 1e6, med * 1e3, p99 * 1e3);
     }
     stop.store(true, std::sync::atomic::Ordering::SeqCst);

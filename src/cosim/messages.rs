@@ -1,11 +1,17 @@
 //! What crosses between the DEM and the fluid each coupling step (PHYSICS.md §3): flat arrays in
 //! grain order, every message with the contract version, the step index and the simulated time.
+//!
+//! Contract version 2: what does not change during a run — the grain ids, diameters and densities
+//! ([`GrainStatics`]) — travels once, in the grain states of step 0 (every copy of them); the later
+//! grain states leave those three arrays empty and a consumer keeps the ones it received
+//! ([`GrainStates::complete`]). That is 20 of the 84 bytes a grain each step (version 1 sent them
+//! every step).
 
 use super::wire::{wire_message, CdrField, CdrReader, CdrWriter, WireError};
 use crate::math::Real;
 
 /// Version of the exchange contract; a peer speaking another one is refused.
-pub const CONTRACT_VERSION: u32 = 1;
+pub const CONTRACT_VERSION: u32 = 2;
 
 wire_message! {
     /// Grain states at the end of coupling interval `step` (t = step · Δt_f).
@@ -17,7 +23,7 @@ wire_message! {
         pub step: u64,
         /// Simulated time (s).
         pub time: Real,
-        /// Stable grain ids.
+        /// Stable grain ids (step 0 only; empty later: [`GrainStatics`]).
         pub ids: Vec<u32>,
         /// Centre x (m).
         pub x: Vec<Real>,
@@ -29,9 +35,9 @@ wire_message! {
         pub vz: Vec<Real>,
         /// Angular velocity (rad/s, anticlockwise).
         pub omega: Vec<Real>,
-        /// Diameter (m).
+        /// Diameter (m) (step 0 only).
         pub diameter: Vec<Real>,
-        /// Material density (kg/m³).
+        /// Material density (kg/m³) (step 0 only).
         pub density: Vec<Real>,
         /// Fluid force on each grain averaged over the interval that ended, x (N).
         pub fluid_fx: Vec<Real>,
@@ -263,6 +269,22 @@ pub enum MessageError {
         /// Grain id.
         id: u32,
     },
+    /// Grain states without ids, diameters and densities, and none received before.
+    #[error("grain states of step {step} carry no ids, diameters and densities and none came before (they travel in the grain states of step 0)")]
+    NoStatics {
+        /// Coupling step of the message.
+        step: u64,
+    },
+    /// Grain states whose grain count differs from that of the ids, diameters and densities kept.
+    #[error("grain states of step {step} hold {got} grains, the ids, diameters and densities of step 0 {expected}")]
+    StaticsCount {
+        /// Coupling step of the message.
+        step: u64,
+        /// Grains of the statics kept.
+        expected: usize,
+        /// Grains of the message.
+        got: usize,
+    },
     /// A non-finite value.
     #[error("step {step}: non-finite `{field}` at index {index}")]
     NonFinite {
@@ -300,18 +322,98 @@ fn check_arrays(
     Ok(())
 }
 
+/// The grain data that does not change during a run: ids, diameters (m), densities (kg/m³), in
+/// grain order. Sent once, in the grain states of step 0.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct GrainStatics {
+    /// Stable grain ids.
+    pub ids: Vec<u32>,
+    /// Diameter (m).
+    pub diameter: Vec<Real>,
+    /// Material density (kg/m³).
+    pub density: Vec<Real>,
+}
+
 impl GrainStates {
     /// Number of grains.
     pub fn len(&self) -> usize {
-        self.ids.len()
+        self.x.len()
     }
 
     /// True when empty.
     pub fn is_empty(&self) -> bool {
-        self.ids.is_empty()
+        self.x.is_empty()
     }
 
-    /// Checks version, lengths and finiteness.
+    /// True when the message carries ids, diameters and densities (those of step 0 do).
+    pub fn carries_statics(&self) -> bool {
+        !self.ids.is_empty() || self.x.is_empty()
+    }
+
+    /// The message as it travels: the statics only at step 0.
+    pub fn for_the_wire(&self) -> std::borrow::Cow<'_, GrainStates> {
+        if self.step == 0 || !self.carries_statics() {
+            std::borrow::Cow::Borrowed(self)
+        } else {
+            std::borrow::Cow::Owned(self.without_statics())
+        }
+    }
+
+    /// The same message with empty ids, diameters and densities.
+    pub fn without_statics(&self) -> GrainStates {
+        GrainStates {
+            version: self.version,
+            step: self.step,
+            time: self.time,
+            ids: vec![],
+            x: self.x.clone(),
+            z: self.z.clone(),
+            vx: self.vx.clone(),
+            vz: self.vz.clone(),
+            omega: self.omega.clone(),
+            diameter: vec![],
+            density: vec![],
+            fluid_fx: self.fluid_fx.clone(),
+            fluid_fz: self.fluid_fz.clone(),
+            contact_fz: self.contact_fz.clone(),
+        }
+    }
+
+    /// The statics this message carries, if any.
+    pub fn statics(&self) -> Option<GrainStatics> {
+        (self.carries_statics() && !self.x.is_empty()).then(|| GrainStatics {
+            ids: self.ids.clone(),
+            diameter: self.diameter.clone(),
+            density: self.density.clone(),
+        })
+    }
+
+    /// Makes the message whole: a message with statics replaces `kept` with them; one without gets
+    /// those of `kept`. Errors when there are none to fill in, or their grain count differs.
+    pub fn complete(&mut self, kept: &mut Option<GrainStatics>) -> Result<(), MessageError> {
+        if self.carries_statics() {
+            if let Some(s) = self.statics() {
+                *kept = Some(s);
+            }
+            return Ok(());
+        }
+        let s = kept
+            .as_ref()
+            .ok_or(MessageError::NoStatics { step: self.step })?;
+        if s.ids.len() != self.x.len() {
+            return Err(MessageError::StaticsCount {
+                step: self.step,
+                expected: s.ids.len(),
+                got: self.x.len(),
+            });
+        }
+        self.ids.clone_from(&s.ids);
+        self.diameter.clone_from(&s.diameter);
+        self.density.clone_from(&s.density);
+        Ok(())
+    }
+
+    /// Checks version, lengths and finiteness (of a message with or without statics).
     pub fn validate(&self) -> Result<(), MessageError> {
         if self.version != CONTRACT_VERSION {
             return Err(MessageError::Version {
@@ -319,34 +421,62 @@ impl GrainStates {
                 got: self.version,
             });
         }
-        let n = self.ids.len();
-        let r = check_arrays(
-            self.step,
-            n,
-            &[
-                ("x", &self.x),
-                ("z", &self.z),
-                ("vx", &self.vx),
-                ("vz", &self.vz),
-                ("omega", &self.omega),
-                ("diameter", &self.diameter),
-                ("density", &self.density),
-                ("fluid_fx", &self.fluid_fx),
-                ("fluid_fz", &self.fluid_fz),
-                ("contact_fz", &self.contact_fz),
-            ],
-        );
-        match r {
-            Err(MessageError::NonFinite { step, field, index }) => {
-                Err(MessageError::NonFiniteGrain {
-                    step,
-                    time: self.time,
-                    field,
-                    id: self.ids[index],
-                })
-            }
-            other => other,
+        self.validate_arrays()
+    }
+
+    /// [`Self::validate`] for a recording: versions 1 (the statics in every grain states, which
+    /// reads the same once made whole) up to this one are accepted.
+    pub fn validate_recorded(&self) -> Result<(), MessageError> {
+        if !(1..=CONTRACT_VERSION).contains(&self.version) {
+            return Err(MessageError::Version {
+                expected: CONTRACT_VERSION,
+                got: self.version,
+            });
         }
+        self.validate_arrays()
+    }
+
+    fn validate_arrays(&self) -> Result<(), MessageError> {
+        let n = self.x.len();
+        let statics = if self.carries_statics() { n } else { 0 };
+        if self.ids.len() != statics {
+            return Err(MessageError::Length {
+                step: self.step,
+                field: "ids",
+                expected: statics,
+                got: self.ids.len(),
+            });
+        }
+        check_arrays(
+            self.step,
+            statics,
+            &[("diameter", &self.diameter), ("density", &self.density)],
+        )
+        .and_then(|()| {
+            check_arrays(
+                self.step,
+                n,
+                &[
+                    ("x", &self.x),
+                    ("z", &self.z),
+                    ("vx", &self.vx),
+                    ("vz", &self.vz),
+                    ("omega", &self.omega),
+                    ("fluid_fx", &self.fluid_fx),
+                    ("fluid_fz", &self.fluid_fz),
+                    ("contact_fz", &self.contact_fz),
+                ],
+            )
+        })
+        .map_err(|e| match e {
+            MessageError::NonFinite { step, field, index } => MessageError::NonFiniteGrain {
+                step,
+                time: self.time,
+                field,
+                id: self.ids.get(index).copied().unwrap_or(index as u32),
+            },
+            other => other,
+        })
     }
 }
 
@@ -398,6 +528,89 @@ impl CdrField for RosTime {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn states(step: u64, n: usize) -> GrainStates {
+        let f = |k: usize| (0..n).map(|i| (i * 3 + k) as Real * 1e-3).collect();
+        GrainStates {
+            version: CONTRACT_VERSION,
+            step,
+            time: step as Real * 0.005,
+            ids: (10..10 + n as u32).collect(),
+            x: f(1),
+            z: f(2),
+            vx: f(3),
+            vz: f(4),
+            omega: f(5),
+            diameter: vec![0.003; n],
+            density: vec![2650.0; n],
+            fluid_fx: f(6),
+            fluid_fz: f(7),
+            contact_fz: f(8),
+        }
+    }
+
+    #[test]
+    fn statics_travel_at_step_zero_only_and_completion_restores_the_message() {
+        let first = states(0, 3);
+        assert_eq!(*first.for_the_wire(), first);
+        let later = states(7, 3);
+        let wire = later.for_the_wire().into_owned();
+        assert!(wire.ids.is_empty() && wire.diameter.is_empty() && wire.density.is_empty());
+        assert_eq!(
+            (wire.len(), wire.x, wire.contact_fz.clone()),
+            (3, later.x.clone(), later.contact_fz.clone())
+        );
+        // Both forms are valid messages of the contract.
+        assert_eq!(first.validate(), Ok(()));
+        assert_eq!(later.for_the_wire().validate(), Ok(()));
+        // A consumer keeps the statics of step 0 and makes the later messages whole.
+        let mut kept = None;
+        let mut m0 = first.clone();
+        m0.complete(&mut kept).unwrap();
+        assert_eq!(m0, first);
+        let mut m7 = later.for_the_wire().into_owned();
+        m7.complete(&mut kept).unwrap();
+        assert_eq!(m7, later);
+    }
+
+    #[test]
+    fn grain_states_without_statics_to_fill_in_are_refused() {
+        let wire = states(4, 3).without_statics();
+        assert_eq!(
+            wire.clone().complete(&mut None),
+            Err(MessageError::NoStatics { step: 4 })
+        );
+        let mut kept = states(0, 2).statics();
+        assert_eq!(
+            wire.clone().complete(&mut kept),
+            Err(MessageError::StaticsCount {
+                step: 4,
+                expected: 2,
+                got: 3
+            })
+        );
+        // Statics half there: a malformed message.
+        let mut half = states(5, 3).without_statics();
+        half.diameter = vec![0.003; 3];
+        assert!(matches!(
+            half.validate(),
+            Err(MessageError::Length {
+                field: "diameter",
+                expected: 0,
+                got: 3,
+                ..
+            })
+        ));
+        let mut short = states(0, 3);
+        short.density.pop();
+        assert!(matches!(
+            short.validate(),
+            Err(MessageError::Length {
+                field: "density",
+                ..
+            })
+        ));
+    }
 
     #[test]
     fn ros_time_splits_seconds_as_builtin_interfaces_documents() {

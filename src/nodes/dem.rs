@@ -35,7 +35,11 @@ pub(super) fn exchange_step(
             publish(&link.finish, Topic::Finish, fin)?;
             return Err(NodeError::Interrupted(states.step));
         }
-        publish(&link.states, Topic::GrainStates, states.clone())?;
+        publish(
+            &link.states,
+            Topic::GrainStates,
+            states.for_the_wire().into_owned(),
+        )?;
         let until = Instant::now() + Duration::from_millis(250);
         while let Some(m) = link.samples.take_until(until) {
             if de.is_finished() {
@@ -85,6 +89,13 @@ pub(super) fn finish_run(link: &mut DemLink, fin: Finish, last: u64) -> Result<(
         let until = Instant::now() + Duration::from_millis(100);
         while let Some(h) = link.hello_in.take_until(until) {
             if Role::of(&h) == Some(Role::FluidDone) {
+                // A few more copies for the recorder: the fluid can acknowledge before the
+                // recorder's reader has the message, and this process exits next (a reliable
+                // writer that is gone repairs nothing). The recorder drops the repeats.
+                for _ in 0..3 {
+                    std::thread::sleep(Duration::from_millis(20));
+                    publish(&link.finish, Topic::Finish, fin)?;
+                }
                 return Ok(());
             }
         }

@@ -27,7 +27,9 @@ pub fn run_fluid_node(
     let mut fe = FluidEndpoint::new(s.coupling.exchange);
     let mut answered: Option<FluidSampleSet> = None;
     let mut waited_since = Instant::now();
-    let mut compute_s = 0.0;
+    let (mut compute_s, mut answer_s) = (0.0, 0.0);
+    // The ids, diameters and densities of step 0 (contract version 2 sends them once).
+    let mut statics = None;
     loop {
         if stop() {
             return Err(NodeError::Interrupted(
@@ -52,7 +54,7 @@ pub fn run_fluid_node(
             }
             break;
         }
-        let Some(states) = link
+        let Some(mut states) = link
             .states
             .take_until(Instant::now() + Duration::from_millis(100))
         else {
@@ -70,7 +72,10 @@ pub fn run_fluid_node(
             continue;
         };
         waited_since = Instant::now();
-        let outcome = match fe.on_states(states.step, || states.validate()) {
+        let outcome = match fe.on_states(states.step, || {
+            states.validate()?;
+            states.complete(&mut statics)
+        }) {
             Ok(o) => o,
             Err(e @ (ProtocolError::Malformed { .. } | ProtocolError::OutOfOrder { .. })) => {
                 tracing::warn!("refused grain states: {e}");
@@ -90,6 +95,7 @@ pub fn run_fluid_node(
                     let published = fluid.execute(c, &states).map_err(CoupledError::from)?;
                     if let Some(m) = published {
                         publish(&link.samples, Topic::FluidSamples, m.clone())?;
+                        answer_s += t.elapsed().as_secs_f64();
                         answered = Some(m);
                         observe(&states, &fluid);
                         let every = link.endpoint.config.field_every;
@@ -117,5 +123,6 @@ pub fn run_fluid_node(
         fluid_cells: (fluid.fluid.grid.nx, fluid.fluid.grid.nz),
         clipped_cells: fluid.clipped,
         compute_s,
+        answer_s,
     })
 }

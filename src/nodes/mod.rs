@@ -96,6 +96,10 @@ pub struct FluidNodeOutcome {
     pub clipped_cells: usize,
     /// Wall time spent depositing, advancing and sampling (s).
     pub compute_s: f64,
+    /// Wall time from taking each step's grain states to publishing its samples (s): what the DEM
+    /// waits for in the serial exchange, the exchange itself aside.
+    #[serde(default)]
+    pub answer_s: f64,
 }
 
 pub(super) fn silent(peer: Role, waited: f64, last: Option<u64>, c: &TransportConfig) -> NodeError {

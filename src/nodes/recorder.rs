@@ -48,6 +48,9 @@ pub fn run_recorder_node(
     let mut last_message = Instant::now();
     let mut last_hello = Instant::now() - Duration::from_secs(1);
     let mut failure: Option<NodeError> = None;
+    // The ids, diameters and densities of step 0, to make later grain states whole for the view.
+    let mut statics = None;
+    let mut incomplete_warned = false;
     loop {
         if stop() {
             tracing::info!("stopped on request; finishing the recording");
@@ -57,9 +60,17 @@ pub fn run_recorder_node(
             publish(&link.hello_out, Topic::Hello, hello.clone())?;
             last_hello = Instant::now();
         }
-        let got = link.drain(Duration::from_millis(20), &mut |m, sent| {
+        let got = link.drain(Duration::from_millis(20), &mut |mut m, sent| {
             if failure.is_some() {
                 return;
+            }
+            if let Recorded::GrainStates(g) = &mut m {
+                if let Err(e) = g.complete(&mut statics) {
+                    if !incomplete_warned {
+                        tracing::warn!("{e}: recorded as received (the recorder started late)");
+                        incomplete_warned = true;
+                    }
+                }
             }
             if let Recorded::Hello(h) = &m {
                 if Role::of(h) == Some(Role::Recorder) {

@@ -54,7 +54,14 @@ pub fn feed_fluid_node<R: std::io::Read>(
         {
             if let ReadItem::Message { message, .. } = item {
                 match message {
-                    Recorded::GrainStates(g) => return Ok(Some(g)),
+                    // Sent on in this contract's version (a recording of version 1 carries the
+                    // same grain states, the statics in every step; the reader made them whole).
+                    Recorded::GrainStates(g) => {
+                        return Ok(Some(GrainStates {
+                            version: CONTRACT_VERSION,
+                            ..g
+                        }))
+                    }
                     Recorded::FluidSamples(m) => {
                         recorded.insert(m.step, m);
                     }

@@ -85,6 +85,19 @@ pub enum ReadError {
         /// Cause.
         source: WireError,
     },
+    /// Grain states that cannot be made whole (contract version 2 sends ids, diameters and
+    /// densities once; a recording must hold them before the grain states that lack them).
+    #[error("{path}: message {sequence} on {topic}: {source}")]
+    Grains {
+        /// The recording file.
+        path: String,
+        /// The topic the message is on.
+        topic: String,
+        /// Its sequence number.
+        sequence: u32,
+        /// Cause.
+        source: crate::cosim::messages::MessageError,
+    },
     /// A message on a channel that was never declared.
     #[error("{path}: message on unknown channel {channel}")]
     UnknownChannel {
@@ -164,6 +177,8 @@ pub struct RecordingReader<R: Read> {
     pub complete: bool,
     done: bool,
     seen_header: bool,
+    /// Per grain-states channel, the ids, diameters and densities of its first message.
+    statics: HashMap<u16, crate::cosim::messages::GrainStatics>,
 }
 
 impl RecordingReader<std::io::BufReader<std::fs::File>> {
@@ -199,6 +214,7 @@ impl<R: Read> RecordingReader<R> {
             complete: false,
             done: false,
             seen_header: false,
+            statics: HashMap::new(),
         }
     }
 
@@ -353,13 +369,27 @@ impl<R: Read> RecordingReader<R> {
                         channel: header.channel_id,
                     });
                 };
-                let message =
+                let mut message =
                     Recorded::from_cdr(ch.kind, &data).map_err(|e| ReadError::Message {
                         path: path(),
                         topic: ch.topic.clone(),
                         sequence: header.sequence,
                         source: e,
                     })?;
+                if let Recorded::GrainStates(g) = &mut message {
+                    // Contract version 2: the statics come once; every message read is whole.
+                    let mut kept = self.statics.remove(&header.channel_id);
+                    let done = g.complete(&mut kept);
+                    if let Some(k) = kept {
+                        self.statics.insert(header.channel_id, k);
+                    }
+                    done.map_err(|e| ReadError::Grains {
+                        path: path(),
+                        topic: ch.topic.clone(),
+                        sequence: header.sequence,
+                        source: e,
+                    })?;
+                }
                 self.messages += 1;
                 return Ok(Some(ReadItem::Message {
                     topic: ch.topic.clone(),

@@ -1,6 +1,8 @@
 //! Writing a recording (layout in [`super`]).
 
 use super::{offered_qos_yaml, source_date_epoch_ns, stamp_ns, Recorded, Topic};
+use crate::cosim::messages::{GrainStates, GrainStatics};
+use crate::cosim::wire::WireMessage;
 use crate::scenario::Scenario;
 use std::collections::BTreeMap;
 use std::io::{Seek, Write};
@@ -135,6 +137,9 @@ pub struct McapRecorder<W: Write + Seek> {
     first_log: Option<u64>,
     last_log: u64,
     scenario_name: String,
+    /// The grain ids, diameters and densities last seen, and whether a message written holds them.
+    statics: Option<GrainStatics>,
+    statics_written: bool,
 }
 
 impl McapRecorder<std::fs::File> {
@@ -269,6 +274,8 @@ impl<W: Write + Seek> McapRecorder<W> {
             first_log: None,
             last_log: 0,
             scenario_name: scenario.name.clone(),
+            statics: None,
+            statics_written: false,
         })
     }
 
@@ -303,6 +310,11 @@ impl<W: Write + Seek> McapRecorder<W> {
             }
             st.last_seen = Some(step);
         }
+        let data = match m {
+            Recorded::GrainStates(g) => self.grain_cdr(g),
+            other => other.to_cdr(),
+        };
+        let st = self.topics.get_mut(&kind).expect("checked above");
         if kind.is_stepped() {
             let step = m.step().unwrap_or(0);
             let index = st.index;
@@ -310,7 +322,7 @@ impl<W: Write + Seek> McapRecorder<W> {
             self.summary.last_step = Some(self.summary.last_step.map_or(step, |l| l.max(step)));
             if !index.is_multiple_of(every) {
                 st.held = Some(Held {
-                    data: m.to_cdr(),
+                    data,
                     step,
                     log_time,
                     publish_time,
@@ -319,9 +331,28 @@ impl<W: Write + Seek> McapRecorder<W> {
             }
             st.held = None;
         }
-        let data = m.to_cdr();
         self.write(kind, &data, log_time, publish_time)?;
         Ok(true)
+    }
+
+    /// Grain states as recorded: the first written (and any whose grains changed) with the ids,
+    /// diameters and densities — completed from those seen before when it came without them, as
+    /// when decimation or a late start skipped step 0 — the others without (contract version 2).
+    fn grain_cdr(&mut self, g: &GrainStates) -> Vec<u8> {
+        if let Some(s) = g.statics() {
+            if self.statics.as_ref() != Some(&s) {
+                self.statics = Some(s);
+                self.statics_written = false;
+            }
+        }
+        if self.statics_written {
+            return g.without_statics().to_cdr();
+        }
+        let mut whole = g.clone();
+        if whole.complete(&mut self.statics).is_ok() && whole.carries_statics() {
+            self.statics_written = true;
+        }
+        whole.to_cdr()
     }
 
     fn write(

@@ -16,7 +16,7 @@ from mcap_ros2.decoder import DecoderFactory
 
 def with_mcap(path):
     out = {"profile": None, "topics": {}, "grain_steps": [], "grain_lengths_ok": True,
-           "field_shapes_ok": True, "schemas": {}, "metadata": {}, "attachments": []}
+           "statics_once_ok": True, "field_shapes_ok": True, "schemas": {}, "metadata": {}, "attachments": []}
     with open(path, "rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         out["profile"] = reader.get_header().profile
@@ -31,12 +31,17 @@ def with_mcap(path):
             t = out["topics"].setdefault(channel.topic, {"count": 0, "type": schema.name})
             t["count"] += 1
             if schema.name == "dumpsim_msgs/msg/GrainStates":
+                # Contract version 2: ids, diameters and densities in the first grain states
+                # recorded, empty in the others.
+                first = not out["grain_steps"]
                 out["grain_steps"].append(ros.step)
-                n = len(ros.ids)
-                for name in ("x", "z", "vx", "vz", "omega", "diameter", "density",
-                             "fluid_fx", "fluid_fz", "contact_fz"):
+                n = len(ros.x)
+                for name in ("z", "vx", "vz", "omega", "fluid_fx", "fluid_fz", "contact_fz"):
                     if len(getattr(ros, name)) != n:
                         out["grain_lengths_ok"] = False
+                for name in ("ids", "diameter", "density"):
+                    if len(getattr(ros, name)) != (n if first else 0):
+                        out["statics_once_ok"] = False
                 out["last_grain_x_sum"] = float(sum(ros.x))
             if schema.name == "dumpsim_msgs/msg/FluidField":
                 nx, nz = ros.nx, ros.nz

@@ -361,6 +361,7 @@ fn collect(args: &RunArgs, scenario: &Scenario, out: &Path) -> anyhow::Result<Co
             fluid_cells: (0, 0),
             clipped_cells: 0,
             compute_s: 0.0,
+            answer_s: 0.0,
         },
     };
     Ok(CoupledOutcome {

@@ -219,3 +219,46 @@ fn a_node_without_partner_says_what_it_waited_for() {
         "{err}"
     );
 }
+
+#[test]
+fn bench_dump_as_nodes_reports_the_run_and_splits_its_wall_time() {
+    let d = dir("bench-dump");
+    let text = "name = \"bench-nodes\"\n[grains]\ncount = 60\n[run]\nend_time = 0.05\n";
+    let f = d.join("s.toml");
+    std::fs::write(&f, text).unwrap();
+    let exe = env!("CARGO_BIN_EXE_dumpsim");
+    let out = in_namespace(&format!(
+        "export ROS_DOMAIN_ID=49; {exe} bench dump --nodes --scenario {}",
+        f.display()
+    ));
+    let text_out = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{text_out}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // The run it made: 60 grains, 0.05 s at the 5 ms interval = 10 coupling steps.
+    assert!(
+        text_out.contains("60 grains, two node processes")
+            && text_out.contains("0.050 s simulated (10 coupling steps)"),
+        "{text_out}"
+    );
+    // The four parts of the split, each a share of the wall time.
+    let split = text_out
+        .lines()
+        .find(|l| l.trim_start().starts_with("split:"))
+        .unwrap_or_else(|| panic!("no split in {text_out}"));
+    for part in ["DEM", "fluid", "exchange", "other"] {
+        assert!(split.contains(&format!("{part} ")), "{split}");
+    }
+    // Both nodes' own accounts were read: each advanced for some time.
+    let seconds = |after: &str| -> f64 {
+        split
+            .split(after)
+            .nth(1)
+            .and_then(|r| r.split_whitespace().next())
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(-1.0)
+    };
+    assert!(seconds("DEM ") > 0.0 && seconds("fluid ") > 0.0, "{split}");
+}

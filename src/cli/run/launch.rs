@@ -291,8 +291,12 @@ fn fluid_command(
         return Ok(c);
     }
     let mut c = Command::new(exe);
+    // The DEM greets only once its load has settled in the barge, which takes minutes for a large
+    // load; the launcher watches both nodes (a failed DEM stops the fluid), so the fluid waits as
+    // long as the fill takes instead of the 60 s a node started by hand waits.
     c.args(["node", "fluid"])
         .args(common)
+        .args(["--start-timeout", "86400"])
         .arg("--model")
         .arg(args.fluid.name());
     if !args.snapshots.is_empty() {

@@ -262,3 +262,58 @@ fn bench_dump_as_nodes_reports_the_run_and_splits_its_wall_time() {
     };
     assert!(seconds("DEM ") > 0.0 && seconds("fluid ") > 0.0, "{split}");
 }
+
+#[test]
+fn the_dem_node_reports_the_fill_then_the_dump_to_its_launcher() {
+    let d = dir("progress");
+    let text = "name = \"progress\"\n[grains]\ncount = 60\n[run]\nend_time = 0.1\n";
+    let f = d.join("s.toml");
+    std::fs::write(&f, text).unwrap();
+    let exe = env!("CARGO_BIN_EXE_dumpsim");
+    let out = in_namespace(&format!(
+        "export ROS_DOMAIN_ID=50; {exe} node fluid --scenario {f} --namespace /progress --out {d} > {d}/fluid.log 2>&1 & \
+         {exe} node dem --progress --scenario {f} --namespace /progress --out {d} 2> {d}/dem.log; rc=$?; wait; exit $rc",
+        f = f.display(),
+        d = d.display()
+    ));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let lines: Vec<(&str, f64, f64)> = stdout
+        .lines()
+        .filter_map(|l| {
+            let mut w = l.split_whitespace();
+            Some((w.next()?, w.next()?.parse().ok()?, w.next()?.parse().ok()?))
+        })
+        .filter(|(k, _, _)| *k == "fill" || *k == "progress")
+        .collect();
+    // Every fill line comes before the first dump line, times rising, under the fill's limit (3 s).
+    let first_dump = lines
+        .iter()
+        .position(|l| l.0 == "progress")
+        .expect("no dump progress");
+    assert!(first_dump > 0, "no fill progress: {stdout}");
+    assert!(
+        lines[first_dump..].iter().all(|l| l.0 == "progress"),
+        "{stdout}"
+    );
+    let fill: Vec<f64> = lines[..first_dump].iter().map(|l| l.1).collect();
+    assert!(
+        fill.windows(2).all(|w| w[1] > w[0]) && lines[0].2 == 3.0,
+        "{stdout}"
+    );
+    // The last fill line is within one reporting step (0.05 s) of the settle time the node reports.
+    let dem: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("dem.json")).unwrap()).unwrap();
+    let settle = dem["fill"]["settle_time"].as_f64().unwrap();
+    let last = *fill.last().unwrap();
+    assert!(
+        last <= settle && settle - last <= 0.05 + 1e-3,
+        "last fill line {last} s, settled at {settle} s"
+    );
+    // The dump's lines run to its end time.
+    assert!(lines.last().unwrap().2 == 0.1, "{stdout}");
+}

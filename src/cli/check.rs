@@ -301,7 +301,7 @@ pub fn check(a: CheckArgs) -> anyhow::Result<()> {
         &s,
         config.clone(),
         dumpsim::work::serial(),
-        &mut |_, _| {},
+        &mut |_| {},
         &crate::cli::signals::stop_requested,
         &mut watch,
     );

@@ -30,7 +30,8 @@ pub struct NodeArgs {
     /// Folder for the node's summary (`dem.json` or `fluid.json`) and, for the fluid, snapshots.
     #[arg(long)]
     out: Option<PathBuf>,
-    /// DEM: print `progress <t> <t_end>` lines on standard output (for the launcher).
+    /// DEM: print `fill <t> <t_max>` lines while the load settles, then `progress <t> <t_end>` lines, on
+    /// standard output (for the launcher).
     #[arg(long)]
     progress: bool,
     /// Fluid: times after the release (s) at which to draw grains and flow arrows into --out.
@@ -112,12 +113,21 @@ pub fn node(kind: NodeKind) -> anyhow::Result<()> {
             let c = config(&a)?;
             tracing::info!(domain = c.domain, namespace = %c.namespace, discovery = ?c.discovery, "DEM node");
             crate::cli::signals::install();
-            let mut last = -1.0;
+            // `fill T MAX` while the load settles in the barge, `progress T END` during the dump.
+            let (mut last_fill, mut last) = (-1.0, -1.0);
             let show = a.progress;
-            let mut progress = |t: f64, end: f64| {
-                if show && t - last >= 0.05 {
-                    last = t;
-                    println!("progress {t} {end}");
+            let mut progress = |p: dumpsim::scenario::barge::Progress| {
+                if !show {
+                    return;
+                }
+                if p.phase == "fill" {
+                    if p.time - last_fill >= 0.05 {
+                        last_fill = p.time;
+                        println!("fill {} {}", p.time, p.end);
+                    }
+                } else if p.time - last >= 0.05 {
+                    last = p.time;
+                    println!("progress {} {}", p.time, p.end);
                 }
             };
             let o = dumpsim::nodes::run_dem_node(

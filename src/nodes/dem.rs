@@ -7,7 +7,7 @@ use crate::cosim::messages::{Finish, FinishReason, FluidSampleSet, GrainStates, 
 use crate::cosim::messages::{RosClock, RosTime};
 use crate::cosim::protocol::{DemCommand, DemEndpoint, Outcome, ProtocolError, Role};
 use crate::cosim::topics::Topic;
-use crate::scenario::barge::{BargeDump, EndReason};
+use crate::scenario::barge::{BargeDump, EndReason, Progress};
 use crate::scenario::Scenario;
 use crate::transport::{publish, DemLink, Greet, Hello, TransportConfig};
 use std::time::{Duration, Instant};
@@ -126,7 +126,7 @@ pub fn run_dem_node(
     s: &Scenario,
     config: TransportConfig,
     workers: crate::work::SharedWorkers,
-    progress: &mut dyn FnMut(f64, f64),
+    progress: &mut dyn FnMut(Progress),
     stop: &dyn Fn() -> bool,
 ) -> Result<DemNodeOutcome, NodeError> {
     run_dem_node_watched(s, config, workers, progress, stop, &mut NoWatch)
@@ -137,13 +137,13 @@ pub fn run_dem_node_watched(
     s: &Scenario,
     config: TransportConfig,
     workers: crate::work::SharedWorkers,
-    progress: &mut dyn FnMut(f64, f64),
+    progress: &mut dyn FnMut(Progress),
     stop: &dyn Fn() -> bool,
     watch: &mut dyn PartnerWatch,
 ) -> Result<DemNodeOutcome, NodeError> {
     let mut dump = BargeDump::new(s)?;
     dump.world.set_workers(workers);
-    let fill = dump.fill(&mut |_| {})?;
+    let fill = dump.fill(progress)?;
     dump.release();
     let mut dem = DemSide::new(dump, s.coupling.interval)?;
     let n = dem.dump.world.grains.len();
@@ -162,7 +162,11 @@ pub fn run_dem_node_watched(
         let cmds = std::mem::take(&mut pending);
         for c in cmds {
             if let DemCommand::CheckEnd(k) = c {
-                progress(dem.time_of(k), s.run.end_time);
+                progress(Progress {
+                    phase: "dump",
+                    time: dem.time_of(k),
+                    end: s.run.end_time,
+                });
                 publish_clock(&link, dem.time_of(k));
             }
             let t = Instant::now();

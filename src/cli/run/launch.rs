@@ -184,7 +184,7 @@ impl Nodes {
     /// stops the others and says which and why.
     fn supervise(
         &mut self,
-        progress: &Receiver<(f64, f64)>,
+        progress: &Receiver<ProgressLine>,
         pb: &indicatif::ProgressBar,
         ns: &str,
         out: &Path,
@@ -192,7 +192,14 @@ impl Nodes {
     ) -> anyhow::Result<()> {
         let (mut dem_status, mut fluid_status) = (None, None);
         loop {
-            while let Ok((t, e)) = progress.try_recv() {
+            while let Ok((fill, t, e)) = progress.try_recv() {
+                if fill {
+                    // The fill's end is a limit, not a schedule: the bar stays empty.
+                    pb.set_message(format!(
+                        "filling the barge: t = {t:.2} s (the load settles within {e} s)"
+                    ));
+                    continue;
+                }
                 pb.set_position((t / e * 1000.0).min(1000.0) as u64);
                 pb.set_message(format!("t = {t:.3} s (two processes, namespace {ns})"));
             }
@@ -318,12 +325,15 @@ fn pinned_cpu(args: &RunArgs, scenario: &Scenario) -> Option<usize> {
         .then(crate::cli::signals::first_allowed_cpu)
 }
 
-/// Reads the DEM's `progress T END` lines from its stdout on a thread; the other lines are kept
-/// and returned when the stream ends.
+/// One progress line of the DEM: `(is_fill, T, END)`.
+type ProgressLine = (bool, f64, f64);
+
+/// Reads the DEM's `progress T END` and `fill T MAX` lines from its stdout on a thread; the other
+/// lines are kept and returned when the stream ends.
 fn follow_progress(
     stdout: Option<std::process::ChildStdout>,
-) -> (Receiver<(f64, f64)>, std::thread::JoinHandle<Vec<String>>) {
-    let (tx, rx) = std::sync::mpsc::channel::<(f64, f64)>();
+) -> (Receiver<ProgressLine>, std::thread::JoinHandle<Vec<String>>) {
+    let (tx, rx) = std::sync::mpsc::channel::<ProgressLine>();
     let reader = std::thread::spawn(move || {
         let mut other = vec![];
         if let Some(so) = stdout {
@@ -335,7 +345,10 @@ fn follow_progress(
                     it.next().and_then(|v| v.parse().ok()),
                 ) {
                     (Some("progress"), Some(t), Some(e)) => {
-                        let _ = tx.send((t, e));
+                        let _ = tx.send((false, t, e));
+                    }
+                    (Some("fill"), Some(t), Some(e)) => {
+                        let _ = tx.send((true, t, e));
                     }
                     _ => other.push(line),
                 }

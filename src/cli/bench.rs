@@ -354,6 +354,7 @@ fn bench_dump_nodes(
     depths: &[f64],
     threads: Option<usize>,
 ) -> anyhow::Result<()> {
+    use crate::cli::run::node_report;
     use anyhow::Context;
     let exe = std::env::current_exe()?;
     for &d in depths {
@@ -389,29 +390,17 @@ fn bench_dump_nodes(
             "the run at h = {d} m failed; see {}",
             out.display()
         );
-        let read = |name: &str| -> anyhow::Result<serde_json::Value> {
-            let p = out.join(name);
-            let t = std::fs::read_to_string(&p).with_context(|| format!("no {}", p.display()))?;
-            serde_json::from_str(&t).with_context(|| format!("cannot read {}", p.display()))
-        };
-        let (dem, fluid) = (read("dem.json")?, read("fluid.json")?);
-        let num = |v: &serde_json::Value, k: &str| v[k].as_f64().unwrap_or(0.0);
-        let (dem_s, wait_s, fluid_s) = (
-            num(&dem, "compute_s"),
-            num(&dem, "wait_s"),
-            num(&fluid, "compute_s"),
-        );
-        let answer_s = num(&fluid, "answer_s");
-        tracing::debug!(dem_s, wait_s, fluid_s, answer_s, "node accounts");
+        let dem: dumpsim::nodes::DemNodeOutcome = node_report(&out, "dem.json")?;
+        let fluid: dumpsim::nodes::FluidNodeOutcome = node_report(&out, "fluid.json")?;
+        let (dem_s, wait_s, fluid_s, answer_s) =
+            (dem.compute_s, dem.wait_s, fluid.compute_s, fluid.answer_s);
         // The DEM waits while the fluid answers (serial exchange); the rest of its wait is the
         // exchange. The fluid's work after publishing (fields) overlaps the DEM's next interval.
         // On one shared CPU (the launcher pins loads of one chunk) the fluid's clock also runs while
         // the DEM, woken by the samples, holds the CPU: the difference can come out negative.
         let exchange = (wait_s - answer_s).max(0.0);
         let other = wall - dem_s - fluid_s - exchange;
-        let simulated = num(&dem["dump"], "simulated_time");
-        let grains = dem["dump"]["grains"].as_u64().unwrap_or(0);
-        let steps = dem["intervals"].as_u64().unwrap_or(0);
+        let (simulated, grains, steps) = (dem.dump.simulated_time, dem.dump.grains, dem.intervals);
         let pct = |x: f64| 100.0 * x / wall;
         println!(
             "dumpsim bench dump --nodes: h = {d} m, {grains} grains, two node processes: {simulated:.3} s simulated ({steps} coupling steps) in {wall:.2} s wall, real-time factor {:.3}",
@@ -425,7 +414,7 @@ fn bench_dump_nodes(
             pct(dem_s),
             pct(fluid_s),
             pct(exchange),
-            1e3 * exchange / (steps.max(1) + 1) as f64,
+            1e3 * exchange / (steps + 1) as f64,
             pct(other)
         );
         let _ = std::fs::remove_dir_all(&dir);

@@ -16,6 +16,7 @@ use serde::Serialize;
 use std::path::PathBuf;
 
 mod launch;
+pub(crate) use launch::node_report;
 
 /// Options of `dumpsim run`.
 #[derive(Debug, Args)]

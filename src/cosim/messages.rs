@@ -334,6 +334,13 @@ pub struct GrainStatics {
     pub density: Vec<Real>,
 }
 
+impl GrainStatics {
+    /// True when `m` carries exactly these ids, diameters and densities.
+    pub fn same_as(&self, m: &GrainStates) -> bool {
+        self.ids == m.ids && self.diameter == m.diameter && self.density == m.density
+    }
+}
+
 impl GrainStates {
     /// Number of grains.
     pub fn len(&self) -> usize {
@@ -388,12 +395,13 @@ impl GrainStates {
         })
     }
 
-    /// Makes the message whole: a message with statics replaces `kept` with them; one without gets
-    /// those of `kept`. Errors when there are none to fill in, or their grain count differs.
+    /// Makes the message whole: a message with statics replaces `kept` with them (copied only when
+    /// they differ); one without gets those of `kept`. Errors when there are none to fill in, or
+    /// their grain count differs.
     pub fn complete(&mut self, kept: &mut Option<GrainStatics>) -> Result<(), MessageError> {
         if self.carries_statics() {
-            if let Some(s) = self.statics() {
-                *kept = Some(s);
+            if !kept.as_ref().is_some_and(|k| k.same_as(self)) {
+                *kept = self.statics();
             }
             return Ok(());
         }
@@ -469,12 +477,15 @@ impl GrainStates {
             )
         })
         .map_err(|e| match e {
-            MessageError::NonFinite { step, field, index } => MessageError::NonFiniteGrain {
-                step,
-                time: self.time,
-                field,
-                id: self.ids.get(index).copied().unwrap_or(index as u32),
-            },
+            // Named by id when the message carries the ids; by index otherwise.
+            MessageError::NonFinite { step, field, index } if index < self.ids.len() => {
+                MessageError::NonFiniteGrain {
+                    step,
+                    time: self.time,
+                    field,
+                    id: self.ids[index],
+                }
+            }
             other => other,
         })
     }
@@ -601,6 +612,25 @@ mod tests {
                 ..
             })
         ));
+        // A non-finite value is named by grain id when the ids travel, by index when they do not.
+        let mut bad = states(6, 3);
+        bad.vz[1] = Real::NAN;
+        assert!(matches!(
+            bad.validate(),
+            Err(MessageError::NonFiniteGrain {
+                id: 11,
+                field: "vz",
+                ..
+            })
+        ));
+        assert_eq!(
+            bad.without_statics().validate(),
+            Err(MessageError::NonFinite {
+                step: 6,
+                field: "vz",
+                index: 1
+            })
+        );
         let mut short = states(0, 3);
         short.density.pop();
         assert!(matches!(

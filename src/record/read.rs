@@ -178,7 +178,7 @@ pub struct RecordingReader<R: Read> {
     done: bool,
     seen_header: bool,
     /// Per grain-states channel, the ids, diameters and densities of its first message.
-    statics: HashMap<u16, crate::cosim::messages::GrainStatics>,
+    statics: HashMap<u16, Option<crate::cosim::messages::GrainStatics>>,
 }
 
 impl RecordingReader<std::io::BufReader<std::fs::File>> {
@@ -378,17 +378,13 @@ impl<R: Read> RecordingReader<R> {
                     })?;
                 if let Recorded::GrainStates(g) = &mut message {
                     // Contract version 2: the statics come once; every message read is whole.
-                    let mut kept = self.statics.remove(&header.channel_id);
-                    let done = g.complete(&mut kept);
-                    if let Some(k) = kept {
-                        self.statics.insert(header.channel_id, k);
-                    }
-                    done.map_err(|e| ReadError::Grains {
-                        path: path(),
-                        topic: ch.topic.clone(),
-                        sequence: header.sequence,
-                        source: e,
-                    })?;
+                    g.complete(self.statics.entry(header.channel_id).or_default())
+                        .map_err(|e| ReadError::Grains {
+                            path: path(),
+                            topic: ch.topic.clone(),
+                            sequence: header.sequence,
+                            source: e,
+                        })?;
                 }
                 self.messages += 1;
                 return Ok(Some(ReadItem::Message {

@@ -339,11 +339,12 @@ impl<W: Write + Seek> McapRecorder<W> {
     /// diameters and densities — completed from those seen before when it came without them, as
     /// when decimation or a late start skipped step 0 — the others without (contract version 2).
     fn grain_cdr(&mut self, g: &GrainStates) -> Vec<u8> {
-        if let Some(s) = g.statics() {
-            if self.statics.as_ref() != Some(&s) {
-                self.statics = Some(s);
-                self.statics_written = false;
-            }
+        let new = g.carries_statics()
+            && !g.is_empty()
+            && !self.statics.as_ref().is_some_and(|k| k.same_as(g));
+        if new {
+            self.statics = g.statics();
+            self.statics_written = false;
         }
         if self.statics_written {
             return g.without_statics().to_cdr();

@@ -361,15 +361,9 @@ fn follow_progress(
 
 /// The run's outcome from `dem.json` and `fluid.json` (a user's fluid node reports nothing).
 fn collect(args: &RunArgs, scenario: &Scenario, out: &Path) -> anyhow::Result<CoupledOutcome> {
-    let read = |name: &str| -> anyhow::Result<serde_json::Value> {
-        let p = out.join(name);
-        let t = std::fs::read_to_string(&p)
-            .with_context(|| format!("the node wrote no {}", p.display()))?;
-        serde_json::from_str(&t).with_context(|| format!("cannot read {}", p.display()))
-    };
-    let d: DemNodeOutcome = serde_json::from_value(read("dem.json")?)?;
+    let d: DemNodeOutcome = node_report(out, "dem.json")?;
     let f: FluidNodeOutcome = match &args.fluid_cmd {
-        None => serde_json::from_value(read("fluid.json")?)?,
+        None => node_report(out, "fluid.json")?,
         Some(_) => FluidNodeOutcome {
             steps: d.intervals,
             fluid_steps: 0,
@@ -394,6 +388,17 @@ fn collect(args: &RunArgs, scenario: &Scenario, out: &Path) -> anyhow::Result<Co
         fluid_digest: f.fluid_digest,
         time: Default::default(),
     })
+}
+
+/// A node's own account of its run (`dem.json`, `fluid.json`) in the run folder `out`.
+pub(crate) fn node_report<T: serde::de::DeserializeOwned>(
+    out: &Path,
+    name: &str,
+) -> anyhow::Result<T> {
+    let p = out.join(name);
+    let t = std::fs::read_to_string(&p)
+        .with_context(|| format!("the node wrote no {}", p.display()))?;
+    serde_json::from_str(&t).with_context(|| format!("cannot read {}", p.display()))
 }
 
 /// The snapshot figures the fluid node drew into the run folder.

@@ -14,7 +14,8 @@
 //! exactly the domain and its cells may be unequal near the far wall. Prolongation P is bilinear
 //! between cell centres (on equal cells the weights 9/16, 3/16, 3/16, 1/16 from the four nearest
 //! coarse cells; constant beyond the outermost centre at a wall; wrapped when periodic), restriction
-//! is its exact transpose Pᵀ, and the coarse operator is M rediscretised on the coarse cells (the
+//! is its exact transpose Pᵀ (applied one axis at a time: P is a product of the two axes' linear
+//! interpolations), and the coarse operator is M rediscretised on the coarse cells (the
 //! correction `P M_c⁻¹ Pᵀ`). Smoothing is red–black Gauss–Seidel, red–black before and black–red
 //! after the coarse correction, so the cycle is a symmetric operator and CG applies (Tatebe 1993,
 //! "The multigrid preconditioned conjugate gradient method"). Coarsening stops when a side has fewer
@@ -22,6 +23,12 @@
 //! default grids, is solved exactly by a banded Cholesky factorisation computed once (the operator's
 //! coefficients depend on the grid only; one cell is pinned to remove the constant null space and the
 //! result is projected to zero mean). Converged when ‖b − Aψ‖₂ ≤ tol ‖b‖₂.
+//!
+//! The first red pass of each level starts from ψ = 0, so it is `b / diag` at every red cell. The
+//! sums of CG (dot products, means) are kept in [`LANES`] interleaved partial sums added pairwise at
+//! the end: a fixed order for a given grid, so the same bits on every run and for any thread count,
+//! and additions that do not wait on each other; the vector updates of CG are done in the same
+//! pass as the sums that follow them.
 
 use crate::math::Real;
 
@@ -172,6 +179,56 @@ impl Axis {
     }
 }
 
+/// The restriction along one axis, the transpose of [`Axis::prolongation_weights`]: for each coarse
+/// cell the fine cells its prolongation reaches, in ascending order, with their weights, in
+/// [`Gather::WIDTH`] slots (unused slots weigh zero and point at the first fine cell).
+#[derive(Debug, Clone, Default)]
+struct Gather {
+    /// Fine cell of slot s of coarse cell c at `c * WIDTH + s`.
+    fine: Vec<usize>,
+    weight: Vec<Real>,
+}
+
+impl Gather {
+    /// Slots a coarse cell has: two fine cells of its own and one on either side.
+    const WIDTH: usize = 4;
+
+    fn transpose(weights: &[(usize, Real, usize, Real)], coarse_cells: usize) -> Self {
+        let mut lists: Vec<Vec<(usize, Real)>> = vec![vec![]; coarse_cells];
+        for (f, &(a, wa, b, wb)) in weights.iter().enumerate() {
+            for (c, w) in [(a, wa), (b, wb)] {
+                if w != 0.0 {
+                    lists[c].push((f, w));
+                }
+            }
+        }
+        let mut g = Self::default();
+        for list in lists {
+            // Every coarse cell is the parent of at least one fine cell, whose weight to it is
+            // non-zero, and of at most two, with at most one neighbour on either side.
+            assert!(
+                !list.is_empty() && list.len() <= Self::WIDTH,
+                "a coarse cell gathers from one to {} fine cells",
+                Self::WIDTH
+            );
+            let pad = list[0].0;
+            for s in 0..Self::WIDTH {
+                let (f, w) = list.get(s).copied().unwrap_or((pad, 0.0));
+                g.fine.push(f);
+                g.weight.push(w);
+            }
+        }
+        g
+    }
+
+    /// The fine cells and weights of coarse cell `c`.
+    #[inline(always)]
+    fn of(&self, c: usize) -> (&[usize], &[Real]) {
+        let range = c * Self::WIDTH..(c + 1) * Self::WIDTH;
+        (&self.fine[range.clone()], &self.weight[range])
+    }
+}
+
 #[derive(Debug, Clone)]
 struct Level {
     nx: usize,
@@ -183,6 +240,11 @@ struct Level {
     /// Interpolation weights from the next coarser level (empty on the coarsest).
     px: Vec<(usize, Real, usize, Real)>,
     pz: Vec<(usize, Real, usize, Real)>,
+    /// The restriction (Pᵀ) along each axis onto the next coarser level (empty on the coarsest).
+    rx: Gather,
+    rz: Gather,
+    /// The residual restricted along x only: fine rows × coarse columns.
+    t: Vec<Real>,
     x: Vec<Real>,
     b: Vec<Real>,
     r: Vec<Real>,
@@ -203,6 +265,9 @@ impl Level {
             uniform,
             px: vec![],
             pz: vec![],
+            rx: Gather::default(),
+            rz: Gather::default(),
+            t: vec![],
             x: vec![0.0; nx * nz],
             b: vec![0.0; nx * nz],
             r: vec![0.0; nx * nz],
@@ -270,28 +335,107 @@ impl Level {
         }
     }
 
-    /// One Gauss–Seidel sweep over the cells of one colour ((i + j) % 2 == colour).
+    /// `r = b − M x` (the arithmetic of [`Level::apply`] followed by the subtraction).
+    fn residual(&mut self) {
+        let (nx, nz) = (self.nx, self.nz);
+        let mut r = std::mem::take(&mut self.r);
+        for j in 0..nz {
+            let row = j * nx;
+            match self.uniform {
+                Some((cx, cz)) if j > 0 && j + 1 < nz => {
+                    let d = 2.0 * (cx + cz);
+                    let (x, b) = (&self.x, &self.b);
+                    let (xd, xr, xu) = (
+                        &x[row - nx..row],
+                        &x[row..row + nx],
+                        &x[row + nx..row + 2 * nx],
+                    );
+                    let (br, rr) = (&b[row..row + nx], &mut r[row..row + nx]);
+                    for i in 1..nx - 1 {
+                        rr[i] = br[i]
+                            - (d * xr[i] - cx * (xr[i - 1] + xr[i + 1]) - cz * (xd[i] + xu[i]));
+                    }
+                    for i in [0, nx - 1] {
+                        let (diag, s) = self.edge_terms(x, i, j);
+                        r[row + i] = b[row + i] - (diag * x[row + i] - s);
+                    }
+                }
+                _ => {
+                    for i in 0..nx {
+                        let k = row + i;
+                        let (diag, s) = self.edge_terms(&self.x, i, j);
+                        r[k] = self.b[k] - (diag * self.x[k] - s);
+                    }
+                }
+            }
+        }
+        self.r = r;
+    }
+
+    /// The red pass from x = 0: every red cell's neighbours are zero, so it becomes `b / diag`
+    /// (as [`Level::smooth_colour`] computes it); the black cells stay zero.
+    fn smooth_red_from_zero(&mut self) {
+        let (nx, nz) = (self.nx, self.nz);
+        let mut x = std::mem::take(&mut self.x);
+        x.fill(0.0);
+        for j in 0..nz {
+            let row = j * nx;
+            let start = j % 2;
+            match self.uniform {
+                Some((cx, cz)) if j > 0 && j + 1 < nz && nx > 2 => {
+                    let inv_d = 1.0 / (2.0 * (cx + cz));
+                    let mut i = 2 - start;
+                    while i + 1 < nx {
+                        x[row + i] = self.b[row + i] * inv_d;
+                        i += 2;
+                    }
+                    for i in [0, nx - 1] {
+                        if i % 2 == start {
+                            x[row + i] = self.b[row + i] / self.edge_terms(&x, i, j).0;
+                        }
+                    }
+                }
+                _ => {
+                    for i in (start..nx).step_by(2) {
+                        x[row + i] = self.b[row + i] / self.edge_terms(&x, i, j).0;
+                    }
+                }
+            }
+        }
+        self.x = x;
+    }
+
+    /// One Gauss–Seidel sweep over the cells of one colour ((i + j) % 2 == colour), in ascending
+    /// order along each row.
     fn smooth_colour(&mut self, colour: usize) {
         let (nx, nz) = (self.nx, self.nz);
         let mut x = std::mem::take(&mut self.x);
         for j in 0..nz {
             let start = (colour + j) % 2;
             match self.uniform {
-                Some((cx, cz)) if j > 0 && j + 1 < nz => {
+                Some((cx, cz)) if j > 0 && j + 1 < nz && nx > 2 => {
                     let inv_d = 1.0 / (2.0 * (cx + cz));
-                    let mut i = start;
-                    while i < nx {
-                        let k = j * nx + i;
-                        if i > 0 && i + 1 < nx {
-                            x[k] = (self.b[k]
-                                + cx * (x[k - 1] + x[k + 1])
-                                + cz * (x[k - nx] + x[k + nx]))
+                    let row = j * nx;
+                    if start == 0 {
+                        let (diag, s) = self.edge_terms(&x, 0, j);
+                        x[row] = (self.b[row] + s) / diag;
+                    }
+                    {
+                        let (below, rest) = x.split_at_mut(row);
+                        let xd = &below[row - nx..];
+                        let (xr, above) = rest.split_at_mut(nx);
+                        let xu = &above[..nx];
+                        let br = &self.b[row..row + nx];
+                        let mut i = 2 - start;
+                        while i + 1 < nx {
+                            xr[i] = (br[i] + cx * (xr[i - 1] + xr[i + 1]) + cz * (xd[i] + xu[i]))
                                 * inv_d;
-                        } else {
-                            let (diag, s) = self.edge_terms(&x, i, j);
-                            x[k] = (self.b[k] + s) / diag;
+                            i += 2;
                         }
-                        i += 2;
+                    }
+                    if (nx - 1 - start).is_multiple_of(2) {
+                        let (diag, s) = self.edge_terms(&x, nx - 1, j);
+                        x[row + nx - 1] = (self.b[row + nx - 1] + s) / diag;
                     }
                 }
                 _ => {
@@ -306,6 +450,61 @@ impl Level {
             }
         }
         self.x = x;
+    }
+
+    /// `coarse.b = Pᵀ r`, one axis at a time: each fine row onto the coarse columns (into `t`),
+    /// then those rows onto the coarse rows.
+    fn restrict_onto(&mut self, coarse: &mut Level) {
+        let cnx = coarse.nx;
+        let slots = || {
+            self.rx
+                .fine
+                .chunks_exact(Gather::WIDTH)
+                .zip(self.rx.weight.chunks_exact(Gather::WIDTH))
+        };
+        for (fr, tr) in self
+            .r
+            .chunks_exact(self.nx)
+            .zip(self.t.chunks_exact_mut(cnx))
+        {
+            for (t, (cols, wx)) in tr.iter_mut().zip(slots()) {
+                *t = wx[0] * fr[cols[0]]
+                    + wx[1] * fr[cols[1]]
+                    + wx[2] * fr[cols[2]]
+                    + wx[3] * fr[cols[3]];
+            }
+        }
+        for jc in 0..coarse.nz {
+            let (rows, wz) = self.rz.of(jc);
+            let acc = &mut coarse.b[jc * cnx..(jc + 1) * cnx];
+            acc.fill(0.0);
+            for (&jf, &wz) in rows.iter().zip(wz) {
+                if wz == 0.0 {
+                    continue;
+                }
+                for (a, t) in acc.iter_mut().zip(&self.t[jf * cnx..(jf + 1) * cnx]) {
+                    *a += wz * t;
+                }
+            }
+        }
+    }
+
+    /// `x += P coarse.x`, the four bilinear terms of each fine cell in order.
+    fn prolong_from(&mut self, coarse: &Level) {
+        let (nxf, cnx) = (self.nx, coarse.nx);
+        for (jf, &(za, wza, zb, wzb)) in self.pz.iter().enumerate() {
+            let ca = &coarse.x[za * cnx..(za + 1) * cnx];
+            let cb = &coarse.x[zb * cnx..(zb + 1) * cnx];
+            let row = &mut self.x[jf * nxf..(jf + 1) * nxf];
+            for (v, &(xa, wxa, xb, wxb)) in row.iter_mut().zip(&self.px) {
+                let mut t = *v;
+                t += wza * wxa * ca[xa];
+                t += wza * wxb * ca[xb];
+                t += wzb * wxa * cb[xa];
+                t += wzb * wxb * cb[xb];
+                *v = t;
+            }
+        }
     }
 }
 
@@ -483,30 +682,71 @@ pub struct PressureSolver {
     q: Vec<Real>,
 }
 
+/// Partial sums a reduction keeps.
+const LANES: usize = 8;
+
+/// `Σ_k f(k)` over `0..n`, calling `f` in ascending k: term k goes to partial sum `k mod LANES`
+/// (the last `n mod LANES` terms to a tail), the partial sums are then added pairwise. The order
+/// is fixed by `n` alone, so the result is the same bits on every run; the independent partial
+/// sums let the additions overlap instead of waiting on each other.
+#[inline(always)]
+fn lane_sum(n: usize, mut f: impl FnMut(usize) -> Real) -> Real {
+    let mut s = [0.0; LANES];
+    let full = n - n % LANES;
+    for k in (0..full).step_by(LANES) {
+        for (l, sl) in s.iter_mut().enumerate() {
+            *sl += f(k + l);
+        }
+    }
+    let mut tail = 0.0;
+    for k in full..n {
+        tail += f(k);
+    }
+    let mut w = LANES;
+    while w > 1 {
+        w /= 2;
+        for l in 0..w {
+            s[l] += s[l + w];
+        }
+    }
+    s[0] + tail
+}
+
 fn dot(a: &[Real], b: &[Real]) -> Real {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
+    let (a, b) = (&a[..a.len()], &b[..a.len()]);
+    lane_sum(a.len(), |k| a[k] * b[k])
+}
+
+fn mean(v: &[Real]) -> Real {
+    lane_sum(v.len(), |k| v[k]) / v.len() as Real
 }
 
 fn remove_mean(v: &mut [Real]) {
-    let m = v.iter().sum::<Real>() / v.len() as Real;
+    let m = mean(v);
     for x in v.iter_mut() {
         *x -= m;
     }
 }
 
-/// Calls `f(fine index, coarse index, weight)` for every term of the bilinear prolongation onto
-/// `fine` from the next coarser level of `cnx` columns.
-#[inline(always)]
-fn for_each_prolongation_weight(fine: &Level, cnx: usize, mut f: impl FnMut(usize, usize, Real)) {
-    for (jf, &(za, wza, zb, wzb)) in fine.pz.iter().enumerate() {
-        for (i_f, &(xa, wxa, xb, wxb)) in fine.px.iter().enumerate() {
-            let kf = jf * fine.nx + i_f;
-            f(kf, za * cnx + xa, wza * wxa);
-            f(kf, za * cnx + xb, wza * wxb);
-            f(kf, zb * cnx + xa, wzb * wxa);
-            f(kf, zb * cnx + xb, wzb * wxb);
-        }
-    }
+/// `x += α p`, `r −= α q`, returning the new `r · r`.
+fn step_and_norm(alpha: Real, x: &mut [Real], r: &mut [Real], p: &[Real], q: &[Real]) -> Real {
+    let n = x.len();
+    let (r, p, q) = (&mut r[..n], &p[..n], &q[..n]);
+    lane_sum(n, |k| {
+        x[k] += alpha * p[k];
+        r[k] -= alpha * q[k];
+        r[k] * r[k]
+    })
+}
+
+/// Removes the mean of z, returning the new `r · z`.
+fn centre_and_dot(z: &mut [Real], r: &[Real]) -> Real {
+    let m = mean(z);
+    let r = &r[..z.len()];
+    lane_sum(z.len(), |k| {
+        z[k] -= m;
+        r[k] * z[k]
+    })
 }
 
 impl PressureSolver {
@@ -555,6 +795,9 @@ impl PressureSolver {
                 let fine = lv.last_mut().expect("a finer level exists");
                 fine.px = ax.prolongation_weights(&cx);
                 fine.pz = az.prolongation_weights(&cz);
+                fine.rx = Gather::transpose(&fine.px, cx.len());
+                fine.rz = Gather::transpose(&fine.pz, cz.len());
+                fine.t = vec![0.0; fine.nz * cx.len()];
                 (ax, az) = (cx, cz);
             }
             lv.push(Level::new(ax.clone(), az.clone()));
@@ -602,38 +845,29 @@ impl PressureSolver {
         }
         {
             let lev = &mut self.levels[l];
-            lev.x.iter_mut().for_each(|v| *v = 0.0);
-            for _ in 0..self.sweeps {
-                lev.smooth_colour(0);
+            for sweep in 0..self.sweeps {
+                if sweep == 0 {
+                    lev.smooth_red_from_zero();
+                } else {
+                    lev.smooth_colour(0);
+                }
                 lev.smooth_colour(1);
             }
-            let mut r = std::mem::take(&mut lev.r);
-            lev.apply(&lev.x, &mut r);
-            for (ri, bi) in r.iter_mut().zip(&lev.b) {
-                *ri = bi - *ri;
+            if self.sweeps == 0 {
+                lev.x.fill(0.0);
             }
-            lev.r = r;
+            lev.residual();
         }
-        // Restrict: the transpose of the prolongation.
         {
             let (fine, coarse) = self.levels.split_at_mut(l + 1);
-            let f = &fine[l];
-            let c = &mut coarse[0];
-            c.b.iter_mut().for_each(|v| *v = 0.0);
-            for_each_prolongation_weight(f, c.nx, |kf, kc, wgt| {
-                c.b[kc] += wgt * f.r[kf];
-            });
+            fine[l].restrict_onto(&mut coarse[0]);
         }
         self.vcycle(l + 1);
         {
             let (fine, coarse) = self.levels.split_at_mut(l + 1);
             let f = &mut fine[l];
             let c = &coarse[0];
-            let mut fx = std::mem::take(&mut f.x);
-            for_each_prolongation_weight(f, c.nx, |kf, kc, wgt| {
-                fx[kf] += wgt * c.x[kc];
-            });
-            f.x = fx;
+            f.prolong_from(c);
             for _ in 0..self.sweeps {
                 f.smooth_colour(1);
                 f.smooth_colour(0);
@@ -656,12 +890,21 @@ impl PressureSolver {
         lev.x = x;
     }
 
-    /// Applies the preconditioner: `z = V(r)`, zero mean.
-    fn precondition(&mut self) {
-        self.levels[0].b.copy_from_slice(&self.r);
-        self.vcycle(0);
-        self.z.copy_from_slice(&self.levels[0].x);
-        remove_mean(&mut self.z);
+    /// Applies the preconditioner, `z = V(r)`, and returns `r · z` after removing z's mean.
+    fn precondition(&mut self) -> Real {
+        if self.levels.len() > 1 {
+            // The finest level only reads its right-hand side: lend it r instead of copying.
+            std::mem::swap(&mut self.levels[0].b, &mut self.r);
+            self.vcycle(0);
+            std::mem::swap(&mut self.levels[0].b, &mut self.r);
+        } else {
+            // A lone level is the coarsest, whose solve projects its right-hand side.
+            self.levels[0].b.copy_from_slice(&self.r);
+            self.vcycle(0);
+        }
+        // The V-cycle starts from zero on every level, so the old z can be its next start.
+        std::mem::swap(&mut self.z, &mut self.levels[0].x);
+        centre_and_dot(&mut self.z, &self.r)
     }
 
     /// Solves `A x = b` starting from the `x` given (warm start). `b` is made compatible first.
@@ -697,32 +940,22 @@ impl PressureSolver {
         if initial <= self.tolerance {
             return Ok(stats);
         }
-        self.precondition();
+        let mut rz = self.precondition();
         self.p.copy_from_slice(&self.z);
-        let mut rz = dot(&self.r, &self.z);
         for it in 1..=self.max_iterations {
             let mut q = std::mem::take(&mut self.q);
             self.levels[0].apply(&self.p, &mut q);
             self.q = q;
             let pq = dot(&self.p, &self.q);
             let alpha = rz / pq;
-            for ((xk, rk), (pk, qk)) in x
-                .iter_mut()
-                .zip(self.r.iter_mut())
-                .zip(self.p.iter().zip(&self.q))
-            {
-                *xk += alpha * pk;
-                *rk -= alpha * qk;
-            }
-            let res = dot(&self.r, &self.r).sqrt() / bnorm;
+            let res = step_and_norm(alpha, x, &mut self.r, &self.p, &self.q).sqrt() / bnorm;
             stats.iterations = it;
             stats.final_residual = res;
             if res <= self.tolerance {
                 remove_mean(x);
                 return Ok(stats);
             }
-            self.precondition();
-            let rz_new = dot(&self.r, &self.z);
+            let rz_new = self.precondition();
             let beta = rz_new / rz;
             rz = rz_new;
             for k in 0..x.len() {
@@ -834,6 +1067,50 @@ mod tests {
                     "periodic {periodic} cell {k}"
                 );
             }
+        }
+    }
+
+    #[test]
+    fn restriction_is_the_transpose_of_prolongation_on_every_grid_shape() {
+        // <P c, f> = <c, Pᵀ f> for every pair of levels of grids elongated, odd, tiny and
+        // periodic: the identity that keeps the V-cycle symmetric, so CG applies.
+        let value =
+            |k: usize, seed: usize| (((k + 1) * 7919 + seed * 104_729) % 997) as Real - 498.0;
+        for nx in [3, 4, 5, 7, 12, 13, 25, 40] {
+            for nz in [3, 5, 6, 11, 20] {
+                for periodic in [false, true] {
+                    let mut s = PressureSolver::new(nx, nz, 0.01, 0.02, periodic, None).unwrap();
+                    for l in 0..s.levels.len() - 1 {
+                        let (fine, coarse) = s.levels.split_at_mut(l + 1);
+                        let (f, c) = (&mut fine[l], &mut coarse[0]);
+                        let cx: Vec<Real> = (0..c.nx * c.nz).map(|k| value(k, 1)).collect();
+                        let fr: Vec<Real> = (0..f.nx * f.nz).map(|k| value(k, 2)).collect();
+                        c.x.copy_from_slice(&cx);
+                        f.x.iter_mut().for_each(|v| *v = 0.0);
+                        f.prolong_from(c);
+                        f.r.copy_from_slice(&fr);
+                        f.restrict_onto(c);
+                        let lhs: Real = f.x.iter().zip(&fr).map(|(a, b)| a * b).sum();
+                        let rhs: Real = cx.iter().zip(&c.b).map(|(a, b)| a * b).sum();
+                        assert!(
+                            (lhs - rhs).abs() <= 1e-9 * lhs.abs().max(1.0),
+                            "{nx} x {nz}, periodic {periodic}, level {l}: {lhs} vs {rhs}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn lane_sums_agree_with_the_plain_sum_and_are_exact_on_integers() {
+        for n in [0, 1, 7, 8, 9, 63, 64, 65, 1000] {
+            let v: Vec<Real> = (0..n).map(|k| ((k * 37) % 101) as Real - 50.0).collect();
+            let plain: Real = v.iter().sum();
+            assert_eq!(lane_sum(n, |k| v[k]), plain, "n = {n}");
+            let w: Vec<Real> = (0..n).map(|k| 1.0 / (k as Real + 1.0)).collect();
+            let plain: Real = w.iter().zip(&v).map(|(a, b)| a * b).sum();
+            assert!((dot(&w, &v) - plain).abs() <= 1e-12 * plain.abs().max(1.0));
         }
     }
 

@@ -314,6 +314,10 @@ fn the_dem_node_reports_the_fill_then_the_dump_to_its_launcher() {
         last <= settle && settle - last <= 0.05 + 1e-3,
         "last fill line {last} s, settled at {settle} s"
     );
-    // The dump's lines run to its end time.
-    assert!(lines.last().unwrap().2 == 0.1, "{stdout}");
+    // The dump's lines run to its end time (0.1 s): the last within one reporting step of it.
+    let (_, t_last, end) = *lines.last().unwrap();
+    assert!(
+        end == 0.1 && t_last <= end && end - t_last <= 0.05 + 1e-9,
+        "last dump line at {t_last} s of {end} s: {stdout}"
+    );
 }

@@ -845,16 +845,16 @@ impl PressureSolver {
         }
         {
             let lev = &mut self.levels[l];
-            for sweep in 0..self.sweeps {
-                if sweep == 0 {
-                    lev.smooth_red_from_zero();
-                } else {
-                    lev.smooth_colour(0);
-                }
-                lev.smooth_colour(1);
-            }
             if self.sweeps == 0 {
                 lev.x.fill(0.0);
+            } else {
+                // The cycle starts from zero: its first red pass needs no neighbours.
+                lev.smooth_red_from_zero();
+                lev.smooth_colour(1);
+                for _ in 1..self.sweeps {
+                    lev.smooth_colour(0);
+                    lev.smooth_colour(1);
+                }
             }
             lev.residual();
         }

@@ -16,6 +16,11 @@
 //! grain sums its own forces in a fixed order (its row, then the reactions in pair order, then its
 //! walls), so the result is the same bits on any number of threads.
 //!
+//! On a processor with AVX-512 the pair loop of stage 2 is compiled a second time with those
+//! instructions enabled and chosen at run time (more registers, no spills); it performs the same
+//! IEEE operations in the same order (Rust contracts no multiply–add on its own), so the bits do
+//! not depend on the processor's instruction set.
+//!
 //! The tangential spring increment uses the same velocity that moves the grains, so it equals the
 //! relative tangential displacement of the step (Cundall & Strack 1979).
 
@@ -129,6 +134,20 @@ pub struct DemWorld {
     workers: SharedWorkers,
     /// Whether the last pair stage added the reactions to the partners itself.
     reactions_added: bool,
+    /// Scratch of the pair stage on one thread: each grain's sum of the reactions so far.
+    reaction_sum: Vec<ReactionSum>,
+    /// Which instructions the pair stage may use.
+    instructions: Instructions,
+}
+
+/// Which instructions the pair stage may use; the bits are the same either way.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Instructions {
+    /// The widest the processor has (AVX-512 where present).
+    #[default]
+    Widest,
+    /// The build's baseline (for checking that the bits do not depend on the choice).
+    Baseline,
 }
 
 impl DemWorld {
@@ -155,12 +174,19 @@ impl DemWorld {
             wall_drift: 0.0,
             workers: work::serial(),
             reactions_added: false,
+            reaction_sum: Vec::new(),
+            instructions: Instructions::default(),
         })
     }
 
     /// Runs the force and integration stages on `workers` (the bits do not depend on them).
     pub fn set_workers(&mut self, workers: SharedWorkers) {
         self.workers = workers;
+    }
+
+    /// Chooses the instructions of the pair stage (the bits do not depend on them).
+    pub fn set_instructions(&mut self, instructions: Instructions) {
+        self.instructions = instructions;
     }
 
     /// The workers the stages run on.
@@ -307,6 +333,7 @@ impl DemWorld {
         }
         let pair_bounds: Vec<usize> = bounds.iter().map(|&b| nl.start[b] as usize).collect();
         let law = Law::new(c, c.friction, dt);
+        let wide = self.instructions == Instructions::Widest;
         let kin = Kinematics {
             pos: &g.position,
             vel: &g.velocity,
@@ -323,9 +350,12 @@ impl DemWorld {
         if one_thread {
             // On this thread: each pair adds its reaction to the partner as it goes, which sums the
             // same terms in the same order as the two passes below (the same bits, less traffic).
+            self.reaction_sum.clear();
+            self.reaction_sum.resize(n, ReactionSum::default());
             let out = RowOut {
                 first: 0,
                 first_pair: 0,
+                reaction_sum: &mut self.reaction_sum,
                 force: &mut g.force,
                 torque: &mut g.torque,
                 shear: &mut nl.shear,
@@ -336,9 +366,9 @@ impl DemWorld {
                 pair_rolling: &mut nl.pair_rolling,
             };
             self.contacts += if law.rolling {
-                law.rows::<true, true>(&kin, &rows, out)
+                law.rows_here::<true, true>(&kin, &rows, out, wide)
             } else {
-                law.rows::<false, true>(&kin, &rows, out)
+                law.rows_here::<false, true>(&kin, &rows, out, wide)
             };
             self.reactions_added = true;
             return;
@@ -364,6 +394,7 @@ impl DemWorld {
                     let out = RowOut {
                         first: bounds[c],
                         first_pair: pair_bounds[c],
+                        reaction_sum: &mut [],
                         force: force.pop().expect("one piece a chunk"),
                         torque: torque.pop().expect("one piece a chunk"),
                         shear: shear.pop().expect("one piece a chunk"),
@@ -375,9 +406,9 @@ impl DemWorld {
                     };
                     Box::new(move || {
                         *act = if law.rolling {
-                            law.rows::<true, false>(kin, rows, out)
+                            law.rows_here::<true, false>(kin, rows, out, wide)
                         } else {
-                            law.rows::<false, false>(kin, rows, out)
+                            law.rows_here::<false, false>(kin, rows, out, wide)
                         }
                     }) as work::Job<'_>
                 })
@@ -634,13 +665,20 @@ struct PairHistory<'a> {
     touching: &'a mut bool,
 }
 
-/// Grain i of a row: position, velocity, spin, radius.
-#[derive(Clone, Copy)]
-struct RowGrain {
+/// One grain's kinematics for the pair stage: position, velocity, spin, radius.
+#[derive(Debug, Clone, Copy, Default)]
+struct PairGrain {
     p: Vector,
     v: Vector,
     w: Real,
     r: Real,
+}
+
+/// The reactions a grain has received so far in the one-thread pair stage (force, moment).
+#[derive(Debug, Clone, Copy, Default)]
+struct ReactionSum {
+    f: Vector,
+    t: Real,
 }
 
 /// The grains' kinematics, read by every job.
@@ -649,6 +687,19 @@ struct Kinematics<'a> {
     vel: &'a [Vector],
     omg: &'a [Real],
     rad: &'a [Real],
+}
+
+impl Kinematics<'_> {
+    /// Grain `j`'s kinematics.
+    #[inline(always)]
+    fn at(&self, j: usize) -> PairGrain {
+        PairGrain {
+            p: self.pos[j],
+            v: self.vel[j],
+            w: self.omg[j],
+            r: self.rad[j],
+        }
+    }
 }
 
 /// The neighbour list's rows and per-pair constants, read by every job.
@@ -664,6 +715,8 @@ struct Rows<'a> {
 struct RowOut<'a> {
     first: usize,
     first_pair: usize,
+    /// One thread only: the reactions received by every grain (zero on entry).
+    reaction_sum: &'a mut [ReactionSum],
     force: &'a mut [Vector],
     torque: &'a mut [Real],
     shear: &'a mut [Real],
@@ -677,7 +730,11 @@ struct RowOut<'a> {
 impl Law {
     /// The row pass over the grains `first..first + rows_here` (pairs from `k0` on), handing each
     /// pair's result and each row's sum to `sink`; returns the number of pairs that carried a force.
+    ///
+    /// Each row's pair arrays are cut to the row's length first, so that the pair loop indexes
+    /// them without checks.
     #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
     fn rows_into<const ROLLING: bool, const SCATTER: bool>(
         &self,
         g: &Kinematics<'_>,
@@ -693,24 +750,41 @@ impl Law {
         for o in 0..rows_here {
             let i = first + o;
             let (a, b) = (rows.start[i] as usize, rows.start[i + 1] as usize);
-            let gi = RowGrain {
-                p: g.pos[i],
-                v: g.vel[i],
-                w: g.omg[i],
-                r: g.rad[i],
-            };
+            let gi = g.at(i);
+            let partner = &rows.partner[a..b];
+            let m = partner.len();
+            let sqrt_meff = &rows.sqrt_meff[a..b][..m];
+            let (la, lb) = (a - k0, b - k0);
+            let shear = &mut shear[la..lb][..m];
+            let touching = &mut touching[la..lb][..m];
+            let (roll, rolling_radius, rolling_inertia): (&mut [Real], &[Real], &[Real]) =
+                if ROLLING {
+                    (
+                        &mut roll[la..lb][..m],
+                        &rows.rolling_radius[a..b][..m],
+                        &rows.rolling_inertia[a..b][..m],
+                    )
+                } else {
+                    (&mut [], &[], &[])
+                };
             let mut fi = Vector::zeros();
             let mut ti = 0.0;
-            for k in a..b {
-                let l = k - k0;
-                let j = rows.partner[k] as usize;
+            for q in 0..m {
+                let l = la + q;
+                let j = partner[q] as usize;
+                let gj = g.at(j);
+                let mut unused = 0.0;
                 let h = PairHistory {
-                    shear: &mut shear[l],
-                    roll: &mut roll[l],
-                    touching: &mut touching[l],
+                    shear: &mut shear[q],
+                    roll: if ROLLING { &mut roll[q] } else { &mut unused },
+                    touching: &mut touching[q],
                 };
-                let rolling = (rows.rolling_radius[k], rows.rolling_inertia[k]);
-                match self.pair::<ROLLING>(g, gi, j, rows.sqrt_meff[k], rolling, h) {
+                let rolling = if ROLLING {
+                    (rolling_radius[q], rolling_inertia[q])
+                } else {
+                    (0.0, 0.0)
+                };
+                match self.pair::<ROLLING>(gi, gj, sqrt_meff[q], rolling, h) {
                     PairContact::Apart { opened: false } => {}
                     PairContact::Apart { opened: true } | PairContact::Open => {
                         sink.clear::<ROLLING>(l)
@@ -721,7 +795,7 @@ impl Law {
                         if let Some(m) = moment {
                             ti += m;
                         }
-                        sink.pair::<ROLLING>(l, j, f, g.rad[j] * ftan, moment);
+                        sink.pair::<ROLLING>(l, j, f, gj.r * ftan, moment);
                         active += 1;
                     }
                 }
@@ -731,22 +805,56 @@ impl Law {
         active
     }
 
+    /// [`Law::rows`] compiled for the widest instruction set this processor has (`wide`; else the
+    /// build's baseline): with AVX-512 the
+    /// pair loop keeps its sums and constants in the 32 vector registers instead of the stack. The
+    /// arithmetic is the same IEEE operations in the same order (Rust never fuses a multiply and an
+    /// add on its own), so the bits do not depend on the path taken.
+    fn rows_here<const ROLLING: bool, const SCATTER: bool>(
+        &self,
+        g: &Kinematics<'_>,
+        rows: &Rows<'_>,
+        out: RowOut<'_>,
+        wide: bool,
+    ) -> usize {
+        #[cfg(target_arch = "x86_64")]
+        if wide
+            && std::arch::is_x86_feature_detected!("avx512f")
+            && std::arch::is_x86_feature_detected!("avx512vl")
+        {
+            // SAFETY: the processor has the features the function is compiled for (checked above).
+            return unsafe { self.rows_avx512::<ROLLING, SCATTER>(g, rows, out) };
+        }
+        self.rows::<ROLLING, SCATTER>(g, rows, out)
+    }
+
+    /// [`Law::rows`] with AVX-512 (F and VL) enabled.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx512vl")]
+    fn rows_avx512<const ROLLING: bool, const SCATTER: bool>(
+        &self,
+        g: &Kinematics<'_>,
+        rows: &Rows<'_>,
+        out: RowOut<'_>,
+    ) -> usize {
+        self.rows::<ROLLING, SCATTER>(g, rows, out)
+    }
+
     /// The row pass for the grains of `out`; returns the number of pairs that carried a force.
-    /// `SCATTER`: all grains on one thread, each pair's reaction added to its partner at once
-    /// (`force[j] −= f` in pair order, then the row sum: the terms and order of the two passes);
+    /// `SCATTER`: all grains on one thread, each pair's reaction added to its partner's reaction
+    /// sum at once (`−f` in pair order; the row's own sum is added to it when the row is reached,
+    /// as all its reactions come from earlier rows: the terms and order of the two passes);
     /// otherwise one job of the two-pass path, each pair's force stored for the reaction jobs.
+    #[inline(always)]
     fn rows<const ROLLING: bool, const SCATTER: bool>(
         &self,
         g: &Kinematics<'_>,
         rows: &Rows<'_>,
         out: RowOut<'_>,
     ) -> usize {
-        if SCATTER {
-            out.force.iter_mut().for_each(|f| *f = Vector::zeros());
-            out.torque.iter_mut().for_each(|t| *t = 0.0);
-        }
         let n = out.force.len();
         let mut sink = Sink::<SCATTER> {
+            reaction_sum: out.reaction_sum,
             force: out.force,
             torque: out.torque,
             stored: Stored {
@@ -759,20 +867,19 @@ impl Law {
         self.rows_into::<ROLLING, SCATTER>(g, rows, out.first, n, out.first_pair, hist, &mut sink)
     }
 
-    /// The law for the listed pair of row grain `gi` and partner `j` (`sm` = sqrt(m_eff), `rolling`
+    /// The law for the listed pair of row grain `gi` and partner `gj` (`sm` = sqrt(m_eff), `rolling`
     /// = (R_r, I_r)), updating the pair's history.
     #[inline(always)]
     fn pair<const ROLLING: bool>(
         &self,
-        g: &Kinematics<'_>,
-        gi: RowGrain,
-        j: usize,
+        gi: PairGrain,
+        gj: PairGrain,
         sm: Real,
         rolling: (Real, Real),
         h: PairHistory<'_>,
     ) -> PairContact {
-        let d = g.pos[j] - gi.p;
-        let rj = g.rad[j];
+        let d = gj.p - gi.p;
+        let rj = gj.r;
         let sum = gi.r + rj;
         let dist2 = d.norm_squared();
         if dist2 >= sum * sum {
@@ -790,7 +897,7 @@ impl Law {
         let dist = dist2.sqrt();
         let nrm = d / dist;
         let tan = perp(nrm);
-        let v = (gi.v - g.vel[j]) + (gi.w * gi.r + g.omg[j] * rj) * tan;
+        let v = (gi.v - gj.v) + (gi.w * gi.r + gj.w * rj) * tan;
         let kin = ContactKinematics {
             overlap: sum - dist,
             normal_speed: v.dot(&nrm),
@@ -803,7 +910,7 @@ impl Law {
                 let f = -fnrm * nrm - ftan * tan;
                 let (rr, ir) = rolling;
                 let moment = (ROLLING && ir > 0.0).then(|| {
-                    let r = Rolling::new(&self.contact, rr, ir, gi.w - g.omg[j]);
+                    let r = Rolling::new(&self.contact, rr, ir, gi.w - gj.w);
                     contact_law::rolling_moment(r, h.roll, fnrm, self.dt)
                 });
                 PairContact::Force { f, ftan, moment }
@@ -837,11 +944,12 @@ impl Stored<'_> {
 }
 
 /// Where the row pass puts each pair's result and each row's sum: with `SCATTER`, each reaction is
-/// added to the partner at once and the row sum after them (the one-thread path; a pair that stops
-/// carrying force clears its stored force, if there are stored forces, so that the two-pass path
-/// finds it zero); otherwise each pair's force is stored beside it and the row sum goes to the
-/// job's grain.
+/// added to the partner's reaction sum at once and the row sum to it when the row is reached (the
+/// one-thread path; a pair that stops carrying force clears its stored force, if there are stored
+/// forces, so that the two-pass path finds it zero); otherwise each pair's force is stored beside
+/// it and the row sum goes to the job's grain.
 struct Sink<'a, const SCATTER: bool> {
+    reaction_sum: &'a mut [ReactionSum],
     force: &'a mut [Vector],
     torque: &'a mut [Real],
     stored: Stored<'a>,
@@ -869,10 +977,11 @@ impl<const SCATTER: bool> Sink<'_, SCATTER> {
         moment: Option<Real>,
     ) {
         if SCATTER {
-            self.force[j] -= f;
-            self.torque[j] -= tj;
+            let s = &mut self.reaction_sum[j];
+            s.f -= f;
+            s.t -= tj;
             if let Some(m) = moment {
-                self.torque[j] -= m;
+                s.t -= m;
             }
         } else {
             self.stored.force[l] = f;
@@ -887,8 +996,9 @@ impl<const SCATTER: bool> Sink<'_, SCATTER> {
     #[inline(always)]
     fn row(&mut self, o: usize, fi: Vector, ti: Real) {
         if SCATTER {
-            self.force[o] += fi;
-            self.torque[o] += ti;
+            let s = self.reaction_sum[o];
+            self.force[o] = s.f + fi;
+            self.torque[o] = s.t + ti;
         } else {
             self.force[o] = fi;
             self.torque[o] = ti;
@@ -1104,5 +1214,37 @@ impl Integrator<'_> {
             out.position[o] += dx;
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{bench_bed, Instructions};
+    use crate::coupling::FluidInput;
+
+    /// The digest of the benchmark bed after `steps` steps with the given instructions, with or
+    /// without rolling resistance.
+    fn bed_digest(instructions: Instructions, rolling: bool, steps: u64) -> u64 {
+        let mut w = bench_bed::hex_bed(30, 12, 7).expect("bed");
+        if rolling {
+            let mut p = *w.parameters();
+            p.contact.rolling_friction = 0.3;
+            p.contact.rolling_damping_ratio = 0.3;
+            w = super::DemWorld::new(w.grains.clone(), w.walls.clone(), p).expect("bed");
+        }
+        w.set_instructions(instructions);
+        w.steps(steps, FluidInput::Still).expect("steps");
+        w.digest()
+    }
+
+    #[test]
+    fn pair_stage_gives_the_same_bits_with_the_widest_and_the_baseline_instructions() {
+        for rolling in [false, true] {
+            let wide = bed_digest(Instructions::Widest, rolling, 400);
+            let base = bed_digest(Instructions::Baseline, rolling, 400);
+            assert_eq!(wide, base, "rolling resistance {rolling}");
+            // The bed moved: the digest is not that of the initial state.
+            assert_ne!(wide, bed_digest(Instructions::Baseline, rolling, 0));
+        }
     }
 }

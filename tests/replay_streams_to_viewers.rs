@@ -10,6 +10,13 @@ use std::process::Command;
 
 const EXE: &str = env!("CARGO_BIN_EXE_dumpsim");
 
+/// Gives the viewer (`$v`, the leader of its own process group: `setsid`) five seconds to finish
+/// saving, then stops the whole group: the `rerun` on PATH is a Python launcher whose child is the
+/// viewer itself, which a signal to the launcher alone leaves running.
+const STOP_VIEWER: &str =
+    "i=0; while kill -0 $v 2>/dev/null && [ $i -lt 50 ]; do sleep 0.1; i=$((i+1)); done; \
+     kill -- -$v 2>/dev/null; true";
+
 fn sample() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("recordings/sample.mcap")
 }
@@ -45,10 +52,10 @@ fn replay_connects_to_a_running_viewer() {
     let d = dir("connect");
     let got = d.join("received.rrd");
     let out = in_namespace(&format!(
-        "rerun --port 9877 --save {g} > {d}/viewer.log 2>&1 & v=$!; \
+        "setsid rerun --port 9877 --save {g} > {d}/viewer.log 2>&1 & v=$!; \
          i=0; while ! grep -q Listening {d}/viewer.log && [ $i -lt 100 ]; do sleep 0.1; i=$((i+1)); done; \
          {EXE} replay --quiet {s} --connect rerun+http://127.0.0.1:9877/proxy; \
-         i=0; while kill -0 $v 2>/dev/null && [ $i -lt 50 ]; do sleep 0.1; i=$((i+1)); done; kill $v 2>/dev/null; true",
+         {STOP_VIEWER}",
         g = got.display(),
         d = d.display(),
         s = sample().display()
@@ -83,7 +90,7 @@ fn replay_spawns_a_viewer_from_path() {
     std::fs::write(
         &wrapper,
         format!(
-            "#!/bin/sh\necho $$ > {d}/viewer.pid\nexec {real} \"$@\" --save {g} > {d}/viewer.log 2>&1\n",
+            "#!/bin/sh\nexec setsid sh -c 'echo $$ > {d}/viewer.pid; exec \"$0\" \"$@\" --save {g} > {d}/viewer.log 2>&1' {real} \"$@\"\n",
             d = d.display(),
             g = got.display()
         ),
@@ -96,7 +103,7 @@ fn replay_spawns_a_viewer_from_path() {
         .unwrap();
     let out = in_namespace(&format!(
         "export PATH={b}:$PATH; {EXE} replay --quiet {s} --spawn; v=$(cat {d}/viewer.pid); \
-         i=0; while kill -0 $v 2>/dev/null && [ $i -lt 50 ]; do sleep 0.1; i=$((i+1)); done; kill $v 2>/dev/null; true",
+         {STOP_VIEWER}",
         b = bin.display(),
         s = sample().display(),
         d = d.display()

@@ -96,6 +96,56 @@ pub enum BenchWhich {
     },
 }
 
+/// UDP datagrams received and dropped because a socket's receive buffer was full, from the
+/// `Udp:` lines of `/proc/net/snmp` (counters of the network namespace, since its creation).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct UdpCounters {
+    received: u64,
+    dropped_full_buffer: u64,
+}
+
+impl UdpCounters {
+    /// This namespace's counters now, where /proc is available.
+    fn now() -> Option<Self> {
+        Self::parse(&std::fs::read_to_string("/proc/net/snmp").ok()?)
+    }
+
+    /// From the text of `/proc/net/snmp`: a `Udp:` line of names, then one of values.
+    fn parse(snmp: &str) -> Option<Self> {
+        let mut udp = snmp.lines().filter(|l| l.starts_with("Udp:"));
+        let (names, values) = (udp.next()?, udp.next()?);
+        let field = |name: &str| -> Option<u64> {
+            let i = names.split_whitespace().position(|n| n == name)?;
+            values.split_whitespace().nth(i)?.parse().ok()
+        };
+        Some(Self {
+            received: field("InDatagrams")?,
+            dropped_full_buffer: field("RcvbufErrors")?,
+        })
+    }
+
+    /// What changed since `before`, as a clause for the bench's lines.
+    fn since(self, before: Option<Self>) -> String {
+        match before {
+            Some(b) => format!(
+                "{} datagrams received, {} dropped for a full receive buffer",
+                self.received.saturating_sub(b.received),
+                self.dropped_full_buffer
+                    .saturating_sub(b.dropped_full_buffer)
+            ),
+            None => "datagram counters unavailable".into(),
+        }
+    }
+}
+
+/// The datagram clause from `before` to now.
+fn udp_since(before: Option<UdpCounters>) -> String {
+    UdpCounters::now().map_or_else(
+        || "datagram counters unavailable".into(),
+        |now| now.since(before),
+    )
+}
+
 /// Peak resident memory of this process (VmHWM, bytes), where /proc is available.
 pub fn peak_rss_bytes() -> Option<u64> {
     let s = std::fs::read_to_string("/proc/self/status").ok()?;
@@ -382,6 +432,7 @@ fn bench_dump_nodes(
         if let Some(t) = threads {
             cmd.args(["--threads", &t.to_string()]);
         }
+        let udp = UdpCounters::now();
         let t0 = Instant::now();
         let st = cmd.status().context("cannot start `dumpsim run`")?;
         let wall = t0.elapsed().as_secs_f64();
@@ -417,6 +468,7 @@ fn bench_dump_nodes(
             1e3 * exchange / (steps + 1) as f64,
             pct(other)
         );
+        println!("  network: {}", udp_since(udp));
         let _ = std::fs::remove_dir_all(&dir);
     }
     Ok(())
@@ -479,6 +531,7 @@ fn bench_transport(grains: &[usize], rounds: usize, no_dump: bool) -> anyhow::Re
         };
         let mut rtt = vec![];
         let warm = 10;
+        let udp = UdpCounters::now();
         for r in 0..rounds + warm {
             step += 1;
             let msg = mk(step).for_the_wire().into_owned();
@@ -498,7 +551,11 @@ fn bench_transport(grains: &[usize], rounds: usize, no_dump: bool) -> anyhow::Re
                         )?;
                         continue;
                     }
-                    None => anyhow::bail!("no answer to round {r} with {n} grains within 5 s"),
+                    None => anyhow::bail!(
+                        "no answer to round {r} with {n} grains within 5 s ({}; a full receive \
+                         buffer makes RustDDS repair fragmented samples: see `net.core.rmem_max`)",
+                        udp_since(udp)
+                    ),
                 }
             }
             if r >= warm {
@@ -510,7 +567,7 @@ fn bench_transport(grains: &[usize], rounds: usize, no_dump: bool) -> anyhow::Re
         let p99 = rtt[((rtt.len() as f64 * 0.99) as usize).min(rtt.len() - 1)];
         // As they travel after step 0 (contract version 2): ids, diameters and densities empty.
         let bytes = 4 + 24 + 4 + 8 * (4 + 8 * n) + 2 * 4;
-        println!("  {n:>7} grains ({:.2} MB of grain states): round trip median {:.3} ms, p99 {:.3} ms over {rounds} rounds", bytes as f64 / 1e6, med * 1e3, p99 * 1e3);
+        println!("  {n:>7} grains ({:.2} MB of grain states): round trip median {:.3} ms, p99 {:.3} ms over {rounds} rounds ({})", bytes as f64 / 1e6, med * 1e3, p99 * 1e3, udp_since(udp));
     }
     stop.store(true, std::sync::atomic::Ordering::SeqCst);
     echo.join()
@@ -645,4 +702,46 @@ fn bench_record(repeat: usize, scenario: Option<std::path::PathBuf>) -> anyhow::
         std::fs::metadata(&rrd)?.len() as f64 / 1e6
     );
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::UdpCounters;
+
+    /// The `Udp:` lines as Linux 6 prints them (names, then values), with `UdpLite:` after.
+    const SNMP: &str = "Ip: Forwarding DefaultTTL\nIp: 1 64\n\
+        Udp: InDatagrams NoPorts InErrors OutDatagrams RcvbufErrors SndbufErrors InCsumErrors IgnoredMulti MemErrors\n\
+        Udp: 431502 170 148411 580077 148405 0 0 0 0\n\
+        UdpLite: InDatagrams NoPorts InErrors OutDatagrams RcvbufErrors SndbufErrors InCsumErrors IgnoredMulti MemErrors\n\
+        UdpLite: 7 0 0 0 9 0 0 0 0\n";
+
+    #[test]
+    fn datagram_counters_are_read_by_name_from_the_udp_lines() {
+        let c = UdpCounters::parse(SNMP).expect("counters");
+        assert_eq!(
+            c,
+            UdpCounters {
+                received: 431_502,
+                dropped_full_buffer: 148_405
+            }
+        );
+        let before = UdpCounters {
+            received: 31_000,
+            dropped_full_buffer: 5,
+        };
+        assert_eq!(
+            c.since(Some(before)),
+            "400502 datagrams received, 148400 dropped for a full receive buffer"
+        );
+    }
+
+    #[test]
+    fn datagram_counters_are_absent_without_a_udp_line_of_values() {
+        assert_eq!(UdpCounters::parse("Ip: Forwarding\nIp: 1\n"), None);
+        assert_eq!(UdpCounters::parse("Udp: InDatagrams RcvbufErrors\n"), None);
+        assert_eq!(
+            UdpCounters::parse("Udp: InDatagrams NoPorts\nUdp: 3 4\n"),
+            None
+        );
+    }
 }

@@ -124,26 +124,22 @@ impl UdpCounters {
         })
     }
 
-    /// What changed since `before`, as a clause for the bench's lines.
-    fn since(self, before: Option<Self>) -> String {
-        match before {
-            Some(b) => format!(
+    /// What changed from `before` to `now`, as a clause for the bench's lines.
+    fn change(before: Option<Self>, now: Option<Self>) -> String {
+        match (before, now) {
+            (Some(b), Some(n)) => format!(
                 "{} datagrams received, {} dropped for a full receive buffer",
-                self.received.saturating_sub(b.received),
-                self.dropped_full_buffer
-                    .saturating_sub(b.dropped_full_buffer)
+                n.received.saturating_sub(b.received),
+                n.dropped_full_buffer.saturating_sub(b.dropped_full_buffer)
             ),
-            None => "datagram counters unavailable".into(),
+            _ => "datagram counters unavailable".into(),
         }
     }
 }
 
 /// The datagram clause from `before` to now.
 fn udp_since(before: Option<UdpCounters>) -> String {
-    UdpCounters::now().map_or_else(
-        || "datagram counters unavailable".into(),
-        |now| now.since(before),
-    )
+    UdpCounters::change(before, UdpCounters::now())
 }
 
 /// Peak resident memory of this process (VmHWM, bytes), where /proc is available.
@@ -730,8 +726,12 @@ mod tests {
             dropped_full_buffer: 5,
         };
         assert_eq!(
-            c.since(Some(before)),
+            UdpCounters::change(Some(before), Some(c)),
             "400502 datagrams received, 148400 dropped for a full receive buffer"
+        );
+        assert_eq!(
+            UdpCounters::change(None, Some(c)),
+            "datagram counters unavailable"
         );
     }
 

@@ -806,10 +806,9 @@ impl Law {
     }
 
     /// [`Law::rows`] compiled for the widest instruction set this processor has (`wide`; else the
-    /// build's baseline): with AVX-512 the
-    /// pair loop keeps its sums and constants in the 32 vector registers instead of the stack. The
-    /// arithmetic is the same IEEE operations in the same order (Rust never fuses a multiply and an
-    /// add on its own), so the bits do not depend on the path taken.
+    /// build's baseline): with AVX-512 the pair loop keeps its sums and constants in the 32 vector
+    /// registers instead of the stack. The arithmetic is the same IEEE operations in the same order
+    /// (Rust never fuses a multiply and an add on its own), so the bits do not depend on the path.
     fn rows_here<const ROLLING: bool, const SCATTER: bool>(
         &self,
         g: &Kinematics<'_>,

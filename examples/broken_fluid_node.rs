@@ -45,13 +45,14 @@ fn main() -> anyhow::Result<()> {
             std::thread::sleep(Duration::from_millis(200));
             return Ok(());
         }
-        let Some(s) = link
+        let Some(got) = link
             .states
             .take_until(Instant::now() + Duration::from_millis(100))
         else {
             publish(&link.hello_out, Topic::Hello, hello.clone())?;
             continue;
         };
+        let Ok(s) = got else { continue };
         let mut n = s.len();
         if defect == "short" && s.step >= 2 {
             n -= 1;
@@ -60,6 +61,8 @@ fn main() -> anyhow::Result<()> {
             version: CONTRACT_VERSION,
             step: s.step,
             time: s.time,
+            first: 0,
+            total: n as u32,
             u: vec![0.0; n],
             w: vec![0.0; n],
             density: vec![rw; n],

@@ -4,11 +4,12 @@ and no ROS install: quiescent water — zero velocity and the water density at e
 It implements the contract of msgs/README.md from that page alone:
 * DDS topics `rt<ns>/hello`, `rt<ns>/grain_states`, `rt<ns>/fluid_samples`, `rt<ns>/finish`
   (ROS 2's name mangling of `<ns>/…`), types `dumpsim_msgs::msg::dds_::<Type>_`, reliable,
-  volatile, keep-last 32, XCDR1 (plain CDR) encoding;
-* handshake: publish Hello(role "fluid", version 2, the scenario digest) until the DEM's first
+  volatile, keep-last 32 (512 on grain_states and fluid_samples), XCDR1 (plain CDR) encoding;
+* handshake: publish Hello(role "fluid", version 3, the scenario digest) until the DEM's first
   grain states arrive; the digest is FNV-1a 64 of the scenario file's bytes;
-* every GrainStates of step k is answered by FluidSamples of step k with one entry per grain; a
-  repeated step is answered again with the same samples;
+* the GrainStates of step k come in parts (grains first .. first + len(x) - 1 of total); still water
+  needs no other grain to answer one, so each part is answered by FluidSamples of step k for the same
+  grains (same first and total, one entry per grain); a repeated part is answered again the same way;
 * on Finish: Hello(role "fluid-done"), then exit.
 
 Run it in place of dumpsim's fluid node:
@@ -46,7 +47,8 @@ from cyclonedds.sub import DataReader  # noqa: E402
 from cyclonedds.topic import Topic  # noqa: E402
 from cyclonedds.util import duration  # noqa: E402
 
-CONTRACT_VERSION = 2
+CONTRACT_VERSION = 3
+PARTED_DEPTH = 512  # keep-last depth of grain_states and fluid_samples
 
 
 @dataclass
@@ -64,6 +66,8 @@ class GrainStates(IdlStruct, typename="dumpsim_msgs::msg::dds_::GrainStates_"):
     version: uint32
     step: uint64
     time: float64
+    first: uint32
+    total: uint32
     ids: sequence[uint32]
     x: sequence[float64]
     z: sequence[float64]
@@ -82,6 +86,8 @@ class FluidSamples(IdlStruct, typename="dumpsim_msgs::msg::dds_::FluidSamples_")
     version: uint32
     step: uint64
     time: float64
+    first: uint32
+    total: uint32
     u: sequence[float64]
     w: sequence[float64]
     density: sequence[float64]
@@ -115,28 +121,32 @@ def main() -> int:
     ns = "/" + a.namespace.strip("/")
     domain = int(os.environ.get("ROS_DOMAIN_ID", "0"))
 
-    qos = Qos(
-        Policy.Reliability.Reliable(duration(seconds=2)),
-        Policy.Durability.Volatile,
-        Policy.History.KeepLast(32),
-        Policy.DataRepresentation(use_cdrv0_representation=True),
-    )
+    def qos_of(depth):
+        return Qos(
+            Policy.Reliability.Reliable(duration(seconds=2)),
+            Policy.Durability.Volatile,
+            Policy.History.KeepLast(depth),
+            Policy.DataRepresentation(use_cdrv0_representation=True),
+        )
+
+    qos, parted = qos_of(32), qos_of(PARTED_DEPTH)
     dp = DomainParticipant(domain)
-    topic = lambda name, ty: Topic(dp, f"rt{ns}/{name}", ty, qos=qos)  # noqa: E731
-    t_hello, t_states = topic("hello", Hello), topic("grain_states", GrainStates)
-    t_samples, t_finish = topic("fluid_samples", FluidSamples), topic("finish", Finish)
-    hello_out, samples_out = DataWriter(dp, t_hello, qos=qos), DataWriter(dp, t_samples, qos=qos)
-    hello_in, states_in = DataReader(dp, t_hello, qos=qos), DataReader(dp, t_states, qos=qos)
+    topic = lambda name, ty, q=qos: Topic(dp, f"rt{ns}/{name}", ty, qos=q)  # noqa: E731
+    t_hello, t_states = topic("hello", Hello), topic("grain_states", GrainStates, parted)
+    t_samples, t_finish = topic("fluid_samples", FluidSamples, parted), topic("finish", Finish)
+    hello_out, samples_out = DataWriter(dp, t_hello, qos=qos), DataWriter(dp, t_samples, qos=parted)
+    hello_in, states_in = DataReader(dp, t_hello, qos=qos), DataReader(dp, t_states, qos=parted)
     finish_in = DataReader(dp, t_finish, qos=qos)
 
     ours = Hello(CONTRACT_VERSION, "fluid", scenario.get("name", ""), fnv1a64(raw), 0,
                  float(scenario.get("coupling", {}).get("interval", 0.005)))
-    answered = None  # the last FluidSamples sent
+    step = None  # the last step answered
+    answers = {}  # its parts answered, by first grain
     last_seen = time.monotonic()
     last_hello = 0.0
     while True:
         now = time.monotonic()
-        if answered is None and now - last_hello > 0.1:
+        if step is None and now - last_hello > 0.1:
             hello_out.write(ours)
             last_hello = now
         for h in hello_in.take(16):
@@ -153,19 +163,24 @@ def main() -> int:
             print(f"finished at step {f.step} (reason {f.reason})")
             return 2 if f.reason == 2 else 0
         got = False
-        for s in states_in.take(8):
+        for s in states_in.take(64):
             if not hasattr(s, "step"):
                 continue
             got = True
-            if answered is not None and s.step == answered.step:
-                samples_out.write(answered)  # a repeat: same answer
+            if step is not None and s.step < step:
+                continue  # a part of a step answered before: the DEM has its answer
+            if step is not None and s.step > step + 1:
+                print(f"ignored grain states of step {s.step} (expected {step + 1})", file=sys.stderr)
                 continue
-            if answered is not None and s.step != answered.step + 1:
-                print(f"ignored grain states of step {s.step} (expected {answered.step + 1})", file=sys.stderr)
-                continue
+            if s.step != step:
+                step, answers = s.step, {}
             n = len(s.x)  # ids, diameter, density travel only at step 0 (contract version 2)
-            answered = FluidSamples(CONTRACT_VERSION, s.step, s.time, [0.0] * n, [0.0] * n, [rho_w] * n)
-            samples_out.write(answered)
+            ans = answers.get(s.first)
+            if ans is None or len(ans.u) != n:  # a repeated part gets the same answer
+                ans = FluidSamples(CONTRACT_VERSION, s.step, s.time, s.first, s.total,
+                                   [0.0] * n, [0.0] * n, [rho_w] * n)
+                answers[s.first] = ans
+            samples_out.write(ans)
         if got:
             last_seen = time.monotonic()
         elif time.monotonic() - last_seen > a.timeout:

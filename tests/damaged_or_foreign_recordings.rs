@@ -18,9 +18,11 @@ fn grains(step: u64, n: usize) -> GrainStates {
             .collect()
     };
     GrainStates {
-        version: 1,
+        version: dumpsim::cosim::messages::CONTRACT_VERSION,
         step,
         time: step as f64 * 0.005,
+        first: 0,
+        total: n as u32,
         ids: (0..n as u32).collect(),
         x: f(1),
         z: f(2),

@@ -176,6 +176,23 @@ fn the_python_example_node_passes_and_runs_the_dump() {
     let (ok, out) = check(56, &python_node());
     assert!(ok, "{out}");
     assert!(out.contains("7 of 7 points passed"), "{out}");
+    // A load sent in two parts a step (1,000 grains, contract version 3), answered part by part.
+    let d = dir("python-parts");
+    let f = d.join("parts.toml");
+    std::fs::write(
+        &f,
+        "name = \"parts\"\n[barge]\ninner_width = 0.2\n[grains]\ncount = 1000\n",
+    )
+    .unwrap();
+    let (ok, out) = in_namespace(
+        87,
+        &format!(
+            "{EXE} check-fluid-node --scenario {} --end-time 0.02 --fluid-cmd '{} --scenario {{scenario}} --namespace {{namespace}}'",
+            f.display(),
+            python_node()
+        ),
+    );
+    assert!(ok && out.contains("7 of 7 points passed"), "{out}");
     // In place of ours: still water in Python gives the same bits as our still-water run.
     let d = dir("swap-python");
     let f = d.join("s.toml");

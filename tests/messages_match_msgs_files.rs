@@ -4,7 +4,8 @@
 //! refused with a reason, never a panic.
 
 use dumpsim::cosim::messages::{
-    Finish, FinishReason, FluidField, FluidSampleSet, GrainStates, Hello, CONTRACT_VERSION,
+    decode_fluid_samples, decode_grain_states, Finish, FinishReason, FluidField, FluidSampleSet,
+    GrainStates, Hello, CONTRACT_VERSION,
 };
 use dumpsim::cosim::topics::Topic;
 use dumpsim::cosim::wire::{parse_msg, WireError, WireMessage};
@@ -65,10 +66,13 @@ fn every_recorded_schema_declares_the_fields_its_codec_writes() {
 
 #[test]
 fn grain_states_cdr_bytes_are_pinned() {
+    // Contract version 3: a part of two grains from grain 4 of a step of 10.
     let m = GrainStates {
-        version: 1,
+        version: 3,
         step: 2,
         time: 0.5,
+        first: 4,
+        total: 10,
         ids: vec![7, 9],
         x: vec![1.0, 2.0],
         ..Default::default()
@@ -76,12 +80,14 @@ fn grain_states_cdr_bytes_are_pinned() {
     #[rustfmt::skip]
     let expected: Vec<u8> = [
         vec![0x00, 0x01, 0x00, 0x00],                         // encapsulation: CDR little-endian
-        vec![1, 0, 0, 0],                                     // version (offset 0)
+        vec![3, 0, 0, 0],                                     // version (offset 0)
         vec![0, 0, 0, 0],                                     // padding to 8
         vec![2, 0, 0, 0, 0, 0, 0, 0],                         // step (offset 8)
         vec![0, 0, 0, 0, 0, 0, 0xE0, 0x3F],                   // time = 0.5 (offset 16)
-        vec![2, 0, 0, 0, 7, 0, 0, 0, 9, 0, 0, 0],             // ids: count 2, 7, 9 (offset 24)
-        vec![2, 0, 0, 0],                                     // x: count 2 (offset 36), then aligned at 40
+        vec![4, 0, 0, 0],                                     // first (offset 24)
+        vec![10, 0, 0, 0],                                    // total (offset 28)
+        vec![2, 0, 0, 0, 7, 0, 0, 0, 9, 0, 0, 0],             // ids: count 2, 7, 9 (offset 32)
+        vec![2, 0, 0, 0],                                     // x: count 2 (offset 44), then aligned at 48
         vec![0, 0, 0, 0, 0, 0, 0xF0, 0x3F],                   // 1.0
         vec![0, 0, 0, 0, 0, 0, 0x00, 0x40],                   // 2.0
         vec![0; 4 * 9],                                       // nine empty sequences: count 0 each
@@ -89,14 +95,67 @@ fn grain_states_cdr_bytes_are_pinned() {
     .concat();
     assert_eq!(m.to_cdr(), expected);
     assert_eq!(GrainStates::from_cdr(&expected).unwrap(), m);
+    assert_eq!(decode_grain_states(&expected).unwrap(), m);
+}
+
+#[test]
+fn grain_states_and_samples_of_versions_1_and_2_decode_as_whole_steps() {
+    // The layout of contract versions 1 and 2 (no first, total), worked out by hand.
+    #[rustfmt::skip]
+    let v2: Vec<u8> = [
+        vec![0x00, 0x01, 0x00, 0x00],                         // encapsulation
+        vec![2, 0, 0, 0],                                     // version 2 (offset 0)
+        vec![0, 0, 0, 0],                                     // padding to 8
+        vec![2, 0, 0, 0, 0, 0, 0, 0],                         // step (offset 8)
+        vec![0, 0, 0, 0, 0, 0, 0xE0, 0x3F],                   // time = 0.5 (offset 16)
+        vec![2, 0, 0, 0, 7, 0, 0, 0, 9, 0, 0, 0],             // ids: count 2, 7, 9 (offset 24)
+        vec![2, 0, 0, 0],                                     // x: count 2 (offset 36), aligned at 40
+        vec![0, 0, 0, 0, 0, 0, 0xF0, 0x3F],                   // 1.0
+        vec![0, 0, 0, 0, 0, 0, 0x00, 0x40],                   // 2.0
+        vec![0; 4 * 9],                                       // nine empty sequences
+    ]
+    .concat();
+    let m = decode_grain_states(&v2).unwrap();
+    assert_eq!(
+        (m.version, m.step, m.first, m.total, m.ids, m.x),
+        (2, 2, 0, 2, vec![7, 9], vec![1.0, 2.0])
+    );
+    #[rustfmt::skip]
+    let s1: Vec<u8> = [
+        vec![0x00, 0x01, 0x00, 0x00],                         // encapsulation
+        vec![1, 0, 0, 0, 0, 0, 0, 0],                         // version 1, padding
+        vec![3, 0, 0, 0, 0, 0, 0, 0],                         // step 3
+        vec![0, 0, 0, 0, 0, 0, 0xE0, 0x3F],                   // time 0.5
+        vec![1, 0, 0, 0, 0, 0, 0, 0],                         // u: count 1 (offset 24), aligned at 32
+        vec![0, 0, 0, 0, 0, 0, 0xF0, 0x3F],                   // 1.0
+        vec![1, 0, 0, 0, 0, 0, 0, 0],                         // w: count 1 (offset 40), aligned at 48
+        vec![0, 0, 0, 0, 0, 0, 0x00, 0x40],                   // 2.0
+        vec![0, 0, 0, 0],                                     // density: empty
+    ]
+    .concat();
+    let f = decode_fluid_samples(&s1).unwrap();
+    assert_eq!(
+        (
+            f.version,
+            f.step,
+            f.first,
+            f.total,
+            f.u,
+            f.w,
+            f.density.len()
+        ),
+        (1, 3, 0, 1, vec![1.0], vec![2.0], 0)
+    );
 }
 
 #[test]
 fn truncated_or_foreign_bytes_are_refused_with_a_reason() {
     let s = FluidSampleSet {
-        version: 1,
+        version: CONTRACT_VERSION,
         step: 3,
         time: 0.015,
+        first: 0,
+        total: 4,
         u: vec![0.1; 4],
         w: vec![0.0; 4],
         density: vec![1000.0; 4],
@@ -117,7 +176,7 @@ fn truncated_or_foreign_bytes_are_refused_with_a_reason() {
     ));
     // A count far beyond the buffer must not allocate or panic.
     let mut huge = b.clone();
-    huge[4 + 24..4 + 28].copy_from_slice(&u32::MAX.to_le_bytes());
+    huge[4 + 32..4 + 36].copy_from_slice(&u32::MAX.to_le_bytes());
     assert!(FluidSampleSet::from_cdr(&huge).is_err());
     let mut f = Finish {
         version: 1,
@@ -157,6 +216,8 @@ fn every_message_type_round_trips_and_gives_the_same_bytes_by_the_serde_route() 
         version: CONTRACT_VERSION,
         step: 5,
         time: 0.025,
+        first: 3,
+        total: 6,
         ids: vec![3, 1, 4],
         x: vec![1.0, 1.5, 2.0],
         z: vec![0.1, 0.2, 0.3],
@@ -173,6 +234,8 @@ fn every_message_type_round_trips_and_gives_the_same_bytes_by_the_serde_route() 
         version: CONTRACT_VERSION,
         step: 5,
         time: 0.025,
+        first: 0,
+        total: 2,
         u: vec![0.1, -0.1],
         w: vec![0.0, 0.2],
         density: vec![1000.0, 1100.0],

@@ -17,10 +17,10 @@ fn dir(name: &str) -> std::path::PathBuf {
     common::fresh_dir(&format!("dds-{name}"))
 }
 
-#[test]
-fn multi_process_run_ends_bit_identical_to_the_in_process_run() {
-    let d = dir("same");
-    let text = "name = \"dds-small\"\n[grains]\ncount = 60\n[run]\nend_time = 0.25\n";
+/// Runs scenario `text` as a DEM and a fluid node process (domain `domain`, namespace `/<name>`)
+/// and checks that they end where the in-process run ends, bit for bit.
+fn nodes_end_where_the_in_process_run_ends(name: &str, text: &str, domain: u32) {
+    let d = dir(name);
     let f = d.join("s.toml");
     std::fs::write(&f, text).unwrap();
     let s = Scenario::from_toml(text, "s.toml").unwrap();
@@ -28,8 +28,8 @@ fn multi_process_run_ends_bit_identical_to_the_in_process_run() {
 
     let exe = env!("CARGO_BIN_EXE_dumpsim");
     let script = format!(
-        "export ROS_DOMAIN_ID=41; {exe} node fluid --scenario {f} --namespace /same --out {d} > {d}/fluid.log 2>&1 & \
-         {exe} node dem --scenario {f} --namespace /same --out {d} > {d}/dem.log 2>&1; rc=$?; wait; exit $rc",
+        "export ROS_DOMAIN_ID={domain}; {exe} node fluid --scenario {f} --namespace /{name} --out {d} > {d}/fluid.log 2>&1 & \
+         {exe} node dem --scenario {f} --namespace /{name} --out {d} > {d}/dem.log 2>&1; rc=$?; wait; exit $rc",
         f = f.display(),
         d = d.display()
     );
@@ -63,6 +63,21 @@ fn multi_process_run_ends_bit_identical_to_the_in_process_run() {
             log(n)
         );
     }
+}
+
+#[test]
+fn multi_process_run_ends_bit_identical_to_the_in_process_run() {
+    let text = "name = \"dds-small\"\n[grains]\ncount = 60\n[run]\nend_time = 0.25\n";
+    nodes_end_where_the_in_process_run_ends("same", text, 41);
+}
+
+#[test]
+fn a_load_sent_in_several_parts_ends_bit_identical_to_the_in_process_run() {
+    // 1,000 grains: the grain states and the samples of every step travel in two parts (900 and
+    // 100 grains, contract version 3), the statics of step 0 in both.
+    assert!(1000 > dumpsim::cosim::messages::PART_GRAINS);
+    let text = "name = \"dds-parts\"\n[barge]\ninner_width = 0.2\n[grains]\ncount = 1000\n[run]\nend_time = 0.02\n";
+    nodes_end_where_the_in_process_run_ends("parts", text, 86);
 }
 
 #[test]

@@ -23,9 +23,11 @@ fn grains(step: u64, n: usize) -> GrainStates {
             .collect()
     };
     GrainStates {
-        version: 1,
+        version: dumpsim::cosim::messages::CONTRACT_VERSION,
         step,
         time: step as f64 * 0.005,
+        first: 0,
+        total: n as u32,
         ids: (0..n as u32).collect(),
         x: f(1),
         z: f(2),
@@ -42,9 +44,11 @@ fn grains(step: u64, n: usize) -> GrainStates {
 
 fn samples(step: u64, n: usize) -> FluidSampleSet {
     FluidSampleSet {
-        version: 1,
+        version: dumpsim::cosim::messages::CONTRACT_VERSION,
         step,
         time: step as f64 * 0.005,
+        first: 0,
+        total: n as u32,
         u: vec![0.01 * step as f64; n],
         w: vec![-0.02; n],
         density: vec![1000.5; n],
@@ -184,7 +188,24 @@ fn the_file_has_the_ros2_profile_schemas_channels_and_metadata() {
             }
             _ => {
                 assert!(ch.topic.starts_with("/dumpsim/"), "{}", ch.topic);
-                assert!(qos.contains("reliability: reliable") && qos.contains("depth: 32"));
+                assert!(qos.contains("reliability: reliable"));
+                // The parted topics (contract version 3): a deeper history and the 30 ms lease
+                // that gives the writers their 10 ms heartbeat.
+                if matches!(kind, Topic::GrainStates | Topic::FluidSamples) {
+                    assert!(qos.contains("depth: 512"), "{qos}");
+                    assert!(
+                        qos.contains("liveliness: manual_by_topic")
+                            && qos.contains(
+                                "liveliness_lease_duration:\n    sec: 0\n    nsec: 30000000\n"
+                            ),
+                        "{qos}"
+                    );
+                } else {
+                    assert!(
+                        qos.contains("depth: 32") && qos.contains("liveliness: automatic"),
+                        "{qos}"
+                    );
+                }
                 let file = format!(
                     "{}/msgs/msg/{}.msg",
                     env!("CARGO_MANIFEST_DIR"),
@@ -537,4 +558,72 @@ fn grain_ids_diameters_and_densities_are_stored_once_and_read_back_in_every_mess
         e.contains("late.mcap") && e.contains("step 3") && e.contains("none came before"),
         "{e}"
     );
+}
+
+#[test]
+fn a_recording_of_steps_in_parts_reads_back_as_whole_steps() {
+    // As a generic rosbag2 recorder stores the topics (contract version 3): every part a message,
+    // parts out of order and repeated; our recorder stores whole steps instead.
+    use dumpsim::cosim::messages::{Parted, PART_GRAINS};
+    use dumpsim::cosim::wire::WireMessage;
+    let n = 2 * PART_GRAINS + 10;
+    let mut w = mcap::Writer::with_options(
+        Cursor::new(Vec::new()),
+        mcap::WriteOptions::new().profile("ros2"),
+    )
+    .unwrap();
+    let channel = |w: &mut mcap::Writer<Cursor<Vec<u8>>>, kind: Topic| {
+        let sid = w
+            .add_schema(kind.type_name(), "ros2msg", kind.schema_text().as_bytes())
+            .unwrap();
+        w.add_channel(sid, &kind.topic("/dumpsim"), "cdr", &Default::default())
+            .unwrap()
+    };
+    let (gs, fs) = (
+        channel(&mut w, Topic::GrainStates),
+        channel(&mut w, Topic::FluidSamples),
+    );
+    let mut seq = 0;
+    let mut put = |w: &mut mcap::Writer<Cursor<Vec<u8>>>, ch: u16, data: Vec<u8>| {
+        seq += 1;
+        let h = mcap::records::MessageHeader {
+            channel_id: ch,
+            sequence: seq,
+            log_time: seq as u64,
+            publish_time: seq as u64,
+        };
+        w.write_to_known_channel(&h, &data).unwrap();
+    };
+    for k in 0..3 {
+        let mut parts = grains(k, n).wire_parts();
+        assert_eq!(parts.len(), 3);
+        parts.swap(0, 2);
+        parts.push(parts[1].clone()); // a re-send
+        for p in parts {
+            put(&mut w, gs, p.to_cdr());
+        }
+        for p in samples(k, n).parts(PART_GRAINS).into_iter().rev() {
+            put(&mut w, fs, p.to_cdr());
+        }
+    }
+    w.finish().unwrap();
+    let bytes = w.into_inner().into_inner();
+    let (items, _) = read_all(&bytes);
+    let mut got = vec![];
+    for i in items {
+        if let ReadItem::Message { message, bytes, .. } = i {
+            got.push((message, bytes));
+        }
+    }
+    assert_eq!(got.len(), 6, "one message a step and topic");
+    for k in 0..3u64 {
+        let (g, b) = &got[2 * k as usize];
+        assert_eq!(g, &Recorded::GrainStates(grains(k, n)), "step {k}");
+        // The bytes of all four parts read (the re-send included).
+        assert!(*b > 64 * n, "{b}");
+        assert_eq!(
+            got[2 * k as usize + 1].0,
+            Recorded::FluidSamples(samples(k, n))
+        );
+    }
 }

@@ -1,7 +1,7 @@
 # The fluid field on the staggered MAC grid, published at a lower rate for recording and viewing.
 # u on vertical faces ((nx+1) x nz, row-major, x fastest), w on horizontal faces (nx x (nz+1)),
 # pressure and mixture density at cell centres (nx x nz). The grid spans 0 <= x <= nx dx, 0 <= z <= nz dz.
-uint32 version          # contract version (2)
+uint32 version          # contract version (3)
 uint64 step             # coupling step index
 float64 time            # simulated time (s)
 uint32 nx               # cells along x

@@ -2,9 +2,14 @@
 # Flat arrays, one entry per grain, all in the same grain order. SI units.
 # ids, diameter and density do not change during a run: they are filled in the grain states of step 0
 # (every copy of them) and empty in all later ones; keep those of step 0 (contract version 2).
-uint32 version          # contract version (2)
+# A step travels in parts of at most 900 grains (contract version 3): this message holds the grains
+# first .. first + len(x) - 1 of the step's total; the step is complete once its parts hold all total
+# grains, each once. A whole step is one part with first 0.
+uint32 version          # contract version (3)
 uint64 step             # coupling step index
 float64 time            # simulated time (s)
+uint32 first            # index of this part's first grain in the step's grain order
+uint32 total            # grains of the whole step
 uint32[] ids            # stable grain ids (step 0 only)
 float64[] x             # centre x (m)
 float64[] z             # centre z, up (m)

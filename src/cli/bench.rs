@@ -471,8 +471,11 @@ fn bench_dump_nodes(
 }
 
 fn bench_transport(grains: &[usize], rounds: usize, no_dump: bool) -> anyhow::Result<()> {
-    use dumpsim::cosim::messages::{FluidSampleSet, GrainStates, CONTRACT_VERSION};
-    use dumpsim::transport::{publish, DemLink, FluidLink, TransportConfig};
+    use dumpsim::cosim::messages::{
+        FluidSampleSet, GrainStates, Parted, CONTRACT_VERSION, PART_GRAINS,
+    };
+    use dumpsim::cosim::wire::WireMessage;
+    use dumpsim::transport::{publish_parts, DemLink, FluidLink, TransportConfig};
     use std::time::Duration;
     anyhow::ensure!(rounds >= 2, "--rounds must be at least 2");
     let ns = format!("/bench_{}", std::process::id());
@@ -488,7 +491,7 @@ fn bench_transport(grains: &[usize], rounds: usize, no_dump: bool) -> anyhow::Re
     let echo = std::thread::spawn(move || -> anyhow::Result<()> {
         let mut fl = FluidLink::new(cfg2)?;
         while !stop2.load(std::sync::atomic::Ordering::SeqCst) {
-            if let Some(st) = fl
+            if let Some(Ok(st)) = fl
                 .states
                 .take_until(Instant::now() + Duration::from_millis(50))
             {
@@ -497,11 +500,13 @@ fn bench_transport(grains: &[usize], rounds: usize, no_dump: bool) -> anyhow::Re
                     version: CONTRACT_VERSION,
                     step: st.step,
                     time: st.time,
+                    first: 0,
+                    total: n as u32,
                     u: vec![0.0; n],
                     w: vec![0.0; n],
                     density: vec![998.2; n],
                 };
-                publish(&fl.samples, Topic::FluidSamples, m)?;
+                publish_parts(&fl.samples, Topic::FluidSamples, m.parts(PART_GRAINS))?;
             }
         }
         Ok(())
@@ -513,6 +518,8 @@ fn bench_transport(grains: &[usize], rounds: usize, no_dump: bool) -> anyhow::Re
             version: CONTRACT_VERSION,
             step: k,
             time: 0.0,
+            first: 0,
+            total: n as u32,
             ids: (0..n as u32).collect(),
             x: v.clone(),
             z: v.clone(),
@@ -530,21 +537,20 @@ fn bench_transport(grains: &[usize], rounds: usize, no_dump: bool) -> anyhow::Re
         let udp = UdpCounters::now();
         for r in 0..rounds + warm {
             step += 1;
-            let msg = mk(step).for_the_wire().into_owned();
+            let parts = mk(step).wire_parts();
             let t = Instant::now();
-            publish(&dem.states, Topic::GrainStates, msg)?;
+            publish_parts(&dem.states, Topic::GrainStates, parts)?;
             let deadline = t + Duration::from_secs(if r < warm { 10 } else { 5 });
             loop {
                 match dem.samples.take_until(deadline) {
-                    Some(m) if m.step == step => break,
-                    Some(_) => continue,
+                    Some(Ok(m)) if m.step == step => break,
+                    Some(Ok(_)) => continue,
+                    Some(Err((k, e))) => {
+                        anyhow::bail!("refused a part of the samples of step {k}: {e}")
+                    }
                     None if r < warm => {
                         // Discovery may still be under way: send again.
-                        publish(
-                            &dem.states,
-                            Topic::GrainStates,
-                            mk(step).for_the_wire().into_owned(),
-                        )?;
+                        publish_parts(&dem.states, Topic::GrainStates, mk(step).wire_parts())?;
                         continue;
                     }
                     None => anyhow::bail!(
@@ -561,9 +567,10 @@ fn bench_transport(grains: &[usize], rounds: usize, no_dump: bool) -> anyhow::Re
         rtt.sort_by(|a, b| a.total_cmp(b));
         let med = rtt[rtt.len() / 2];
         let p99 = rtt[((rtt.len() as f64 * 0.99) as usize).min(rtt.len() - 1)];
-        // As they travel after step 0 (contract version 2): ids, diameters and densities empty.
-        let bytes = 4 + 24 + 4 + 8 * (4 + 8 * n) + 2 * 4;
-        println!("  {n:>7} grains ({:.2} MB of grain states): round trip median {:.3} ms, p99 {:.3} ms over {rounds} rounds ({})", bytes as f64 / 1e6, med * 1e3, p99 * 1e3, udp_since(udp));
+        // As they travel after step 0: in parts, ids, diameters and densities empty.
+        let wire = mk(1).wire_parts();
+        let bytes: usize = wire.iter().map(|p| p.to_cdr().len()).sum();
+        println!("  {n:>7} grains ({:.2} MB of grain states in {} parts): round trip median {:.3} ms, p99 {:.3} ms over {rounds} rounds ({})", bytes as f64 / 1e6, wire.len(), med * 1e3, p99 * 1e3, udp_since(udp));
     }
     stop.store(true, std::sync::atomic::Ordering::SeqCst);
     echo.join()

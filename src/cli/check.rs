@@ -3,7 +3,7 @@
 
 use anyhow::Context;
 use clap::Args;
-use dumpsim::cosim::messages::{FluidSampleSet, Hello, MessageError};
+use dumpsim::cosim::messages::{Hello, MessageError};
 use dumpsim::cosim::protocol::ProtocolError;
 use dumpsim::nodes::PartnerWatch;
 use dumpsim::transport::{Discovery, TransportConfig};
@@ -60,15 +60,18 @@ impl PartnerWatch for Collector {
     fn handshake(&mut self, peer: &Hello) {
         self.peer = Some(peer.clone());
     }
-    fn samples(&mut self, expected: u64, m: &FluidSampleSet, v: &Result<(), ProtocolError>) {
+    fn samples(&mut self, expected: u64, step: u64, v: &Result<(), ProtocolError>) {
         match v {
-            Ok(()) if m.step == expected => self.accepted += 1,
+            Ok(()) if step == expected => self.accepted += 1,
             Ok(()) => self.repeats += 1,
             Err(e @ ProtocolError::OutOfOrder { .. }) => self.out_of_order.push(e.to_string()),
             Err(ProtocolError::Malformed { source, .. }) => {
                 let s = source.to_string();
                 match source {
-                    MessageError::Length { .. } => self.lengths.push(s),
+                    MessageError::Length { .. }
+                    | MessageError::PartRange { .. }
+                    | MessageError::PartTotal { .. }
+                    | MessageError::PartOverlap { .. } => self.lengths.push(s),
                     MessageError::Version { .. } => self.version.push(s),
                     _ => self.non_finite.push(s),
                 }
@@ -311,7 +314,7 @@ pub fn check(a: CheckArgs) -> anyhow::Result<()> {
     let w = &watch;
     let points = vec![
         Point {
-            point: "handshake (Hello with role fluid, contract version 1, same scenario)",
+            point: "handshake (Hello with role fluid, this contract version, same scenario)",
             passed: w.peer.is_some(),
             detail: match (&w.peer, &err) {
                 (Some(p), _) => format!("scenario `{}`", p.scenario),
@@ -341,7 +344,8 @@ pub fn check(a: CheckArgs) -> anyhow::Result<()> {
             detail: first(&w.version),
         },
         Point {
-            point: "arrays of the right length (one entry per grain)",
+            point:
+                "arrays of the right length (one entry per grain; parts that cover the step once)",
             passed: w.lengths.is_empty() && w.accepted > 0,
             detail: first(&w.lengths),
         },

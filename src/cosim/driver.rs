@@ -128,6 +128,8 @@ impl DemSide {
             version: CONTRACT_VERSION,
             step: k,
             time: k as Real * self.interval,
+            first: 0,
+            total: g.id.len() as u32,
             ids: g.id.clone(),
             x: g.position.iter().map(|p| p.x).collect(),
             z: g.position.iter().map(|p| p.y).collect(),

@@ -237,6 +237,8 @@ impl FluidSide {
             version: CONTRACT_VERSION,
             step: s.step,
             time: s.time,
+            first: 0,
+            total: n as u32,
             u: vec![0.0; n],
             w: vec![0.0; n],
             density: vec![rw; n],

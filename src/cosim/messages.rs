@@ -6,12 +6,31 @@
 //! grain states leave those three arrays empty and a consumer keeps the ones it received
 //! ([`GrainStates::complete`]). That is 20 of the 84 bytes a grain each step (version 1 sent them
 //! every step).
+//!
+//! Contract version 3: the grain states and the fluid samples of a step travel in parts of at most
+//! [`PART_GRAINS`] grains, each carrying `first` (the index of its first grain in the step's grain
+//! order) and `total` (the step's grain count); a consumer assembles the parts of a step
+//! ([`Assembler`]) and uses the step once it holds all `total` grains. A part after step 0 is then
+//! 64 bytes a grain, at most 57.6 kB: on loopback (MTU 65,536) one UDP datagram, which RustDDS
+//! sends unfragmented (it fragments a payload above the interface MTU less 128 bytes of headers),
+//! and a lost part is repaired alone instead of the whole step (the version-2 grain states of
+//! 100,000 grains were one 6.4 MB sample in about 100 datagrams). Over a 1,500-byte MTU path
+//! RustDDS fragments every part, but a loss still costs one part, not the step. A whole step in one
+//! message (`first` 0, all `total` grains) is a valid part, so a producer may also send it whole.
+//! Recordings of versions 1 and 2 are decoded by their leading `version` ([`decode_grain_states`],
+//! [`decode_fluid_samples`]): they are whole steps.
 
-use super::wire::{wire_message, CdrField, CdrReader, CdrWriter, WireError};
+use super::wire::{wire_message, CdrField, CdrReader, CdrWriter, WireError, WireMessage};
 use crate::math::Real;
+use std::collections::BTreeMap;
 
 /// Version of the exchange contract; a peer speaking another one is refused.
-pub const CONTRACT_VERSION: u32 = 2;
+pub const CONTRACT_VERSION: u32 = 3;
+
+/// The most grains in one part of a step's grain states or fluid samples (contract version 3):
+/// 900 grains of 64 bytes (the grain states after step 0) are 57.6 kB, under the 64 kB of one UDP
+/// datagram with the RTPS and CDR headers.
+pub const PART_GRAINS: usize = 900;
 
 wire_message! {
     /// Grain states at the end of coupling interval `step` (t = step · Δt_f).
@@ -23,6 +42,10 @@ wire_message! {
         pub step: u64,
         /// Simulated time (s).
         pub time: Real,
+        /// Index of this part's first grain in the step's grain order (contract version 3).
+        pub first: u32,
+        /// Grains of the whole step, all parts together.
+        pub total: u32,
         /// Stable grain ids (step 0 only; empty later: [`GrainStatics`]).
         pub ids: Vec<u32>,
         /// Centre x (m).
@@ -59,6 +82,10 @@ wire_message! {
         pub step: u64,
         /// Simulated time (s).
         pub time: Real,
+        /// Index of this part's first grain in the step's grain order (contract version 3).
+        pub first: u32,
+        /// Grains of the whole step, all parts together.
+        pub total: u32,
         /// Fluid velocity x at each grain (m/s).
         pub u: Vec<Real>,
         /// Fluid velocity z at each grain (m/s).
@@ -285,6 +312,38 @@ pub enum MessageError {
         /// Grains of the message.
         got: usize,
     },
+    /// A part that does not fit its step, or an empty part of a step with grains.
+    #[error("step {step}: a part of {count} grains from grain {first} does not fit a step of {total} grains")]
+    PartRange {
+        /// Coupling step of the part.
+        step: u64,
+        /// Index of its first grain.
+        first: u32,
+        /// Its grains.
+        count: usize,
+        /// Grains of the step, as the part says.
+        total: u32,
+    },
+    /// Parts of one step that disagree on the step's grain count.
+    #[error("step {step}: a part says the step has {got} grains, an earlier one {expected}")]
+    PartTotal {
+        /// Coupling step of the part.
+        step: u64,
+        /// The count of the parts held.
+        expected: u32,
+        /// The count of this part.
+        got: u32,
+    },
+    /// A part overlapping one held, and not a repeat of it.
+    #[error("step {step}: a part of {count} grains from grain {first} overlaps another part of the step")]
+    PartOverlap {
+        /// Coupling step of the part.
+        step: u64,
+        /// Index of its first grain.
+        first: u32,
+        /// Its grains.
+        count: usize,
+    },
     /// A non-finite value.
     #[error("step {step}: non-finite `{field}` at index {index}")]
     NonFinite {
@@ -366,12 +425,28 @@ impl GrainStates {
         }
     }
 
+    /// The message as it travels (contract version 3): parts of at most [`PART_GRAINS`] grains,
+    /// with the statics only at step 0.
+    pub fn wire_parts(&self) -> Vec<GrainStates> {
+        let mut parts = self.parts(PART_GRAINS);
+        if self.step != 0 {
+            for p in &mut parts {
+                p.ids = vec![];
+                p.diameter = vec![];
+                p.density = vec![];
+            }
+        }
+        parts
+    }
+
     /// The same message with empty ids, diameters and densities.
     pub fn without_statics(&self) -> GrainStates {
         GrainStates {
             version: self.version,
             step: self.step,
             time: self.time,
+            first: self.first,
+            total: self.total,
             ids: vec![],
             x: self.x.clone(),
             z: self.z.clone(),
@@ -433,7 +508,8 @@ impl GrainStates {
     }
 
     /// [`Self::validate`] for a recording: versions 1 (the statics in every grain states, which
-    /// reads the same once made whole) up to this one are accepted.
+    /// reads the same once made whole) up to this one are accepted (versions 1 and 2 decoded by
+    /// [`decode_grain_states`]).
     pub fn validate_recorded(&self) -> Result<(), MessageError> {
         if !(1..=CONTRACT_VERSION).contains(&self.version) {
             return Err(MessageError::Version {
@@ -508,6 +584,369 @@ impl FluidSampleSet {
     }
 }
 
+/// A message of the contract that carries one part of a step's per-grain arrays (contract
+/// version 3): grain states and fluid samples.
+pub trait Parted: Sized {
+    /// Coupling step.
+    fn step(&self) -> u64;
+    /// Index of the part's first grain.
+    fn first(&self) -> u32;
+    /// Grains of the whole step.
+    fn total(&self) -> u32;
+    /// Grains in this part.
+    fn count(&self) -> usize;
+    /// Sets where the part lies in its step.
+    fn place(&mut self, first: u32, total: u32);
+    /// The part's grains `a..b` (indices into this part) as a part of their own; arrays that do not
+    /// hold one entry a grain (the statics after step 0) stay empty.
+    fn slice(&self, a: usize, b: usize) -> Self;
+    /// Appends the grains of `next`, which follows this part in grain order.
+    fn append(&mut self, next: Self);
+
+    /// This message as a whole step (`first` 0, `total` its grains) cut into parts of at most
+    /// `per` grains, in grain order; a message without grains is one empty part.
+    fn parts(&self, per: usize) -> Vec<Self>
+    where
+        Self: Clone,
+    {
+        let (n, per) = (self.count(), per.max(1));
+        if n <= per {
+            let mut m = self.clone();
+            m.place(0, n as u32);
+            return vec![m];
+        }
+        (0..n)
+            .step_by(per)
+            .map(|a| {
+                let mut m = self.slice(a, (a + per).min(n));
+                m.place(a as u32, n as u32);
+                m
+            })
+            .collect()
+    }
+}
+
+fn slice_of<T: Clone>(v: &[T], n: usize, a: usize, b: usize) -> Vec<T> {
+    if v.len() == n {
+        v[a..b].to_vec()
+    } else {
+        Vec::new()
+    }
+}
+
+impl Parted for GrainStates {
+    fn step(&self) -> u64 {
+        self.step
+    }
+    fn first(&self) -> u32 {
+        self.first
+    }
+    fn total(&self) -> u32 {
+        self.total
+    }
+    fn count(&self) -> usize {
+        self.x.len()
+    }
+    fn place(&mut self, first: u32, total: u32) {
+        (self.first, self.total) = (first, total);
+    }
+    fn slice(&self, a: usize, b: usize) -> Self {
+        let n = self.x.len();
+        let f = |v: &[Real]| slice_of(v, n, a, b);
+        GrainStates {
+            version: self.version,
+            step: self.step,
+            time: self.time,
+            first: self.first + a as u32,
+            total: self.total,
+            ids: slice_of(&self.ids, n, a, b),
+            x: f(&self.x),
+            z: f(&self.z),
+            vx: f(&self.vx),
+            vz: f(&self.vz),
+            omega: f(&self.omega),
+            diameter: f(&self.diameter),
+            density: f(&self.density),
+            fluid_fx: f(&self.fluid_fx),
+            fluid_fz: f(&self.fluid_fz),
+            contact_fz: f(&self.contact_fz),
+        }
+    }
+    fn append(&mut self, next: Self) {
+        self.ids.extend(next.ids);
+        self.x.extend(next.x);
+        self.z.extend(next.z);
+        self.vx.extend(next.vx);
+        self.vz.extend(next.vz);
+        self.omega.extend(next.omega);
+        self.diameter.extend(next.diameter);
+        self.density.extend(next.density);
+        self.fluid_fx.extend(next.fluid_fx);
+        self.fluid_fz.extend(next.fluid_fz);
+        self.contact_fz.extend(next.contact_fz);
+    }
+}
+
+impl Parted for FluidSampleSet {
+    fn step(&self) -> u64 {
+        self.step
+    }
+    fn first(&self) -> u32 {
+        self.first
+    }
+    fn total(&self) -> u32 {
+        self.total
+    }
+    fn count(&self) -> usize {
+        self.u.len()
+    }
+    fn place(&mut self, first: u32, total: u32) {
+        (self.first, self.total) = (first, total);
+    }
+    fn slice(&self, a: usize, b: usize) -> Self {
+        let n = self.u.len();
+        FluidSampleSet {
+            version: self.version,
+            step: self.step,
+            time: self.time,
+            first: self.first + a as u32,
+            total: self.total,
+            u: slice_of(&self.u, n, a, b),
+            w: slice_of(&self.w, n, a, b),
+            density: slice_of(&self.density, n, a, b),
+        }
+    }
+    fn append(&mut self, next: Self) {
+        self.u.extend(next.u);
+        self.w.extend(next.w);
+        self.density.extend(next.density);
+    }
+}
+
+/// The most steps an [`Assembler`] holds unfinished; beyond that the oldest is dropped (logged).
+pub const ASSEMBLING_STEPS: usize = 4;
+
+/// Puts the parts of each step back together (contract version 3): parts may come in any order
+/// and repeated (a producer re-sends a step until it is answered); a step is handed out whole once
+/// its parts cover all its grains, each exactly once. Parts that do not fit their step, disagree
+/// on its grain count or overlap without being repeats are refused. A step completed drops the
+/// unfinished older ones (repeats of steps already handed out).
+#[derive(Debug)]
+pub struct Assembler<M> {
+    pending: BTreeMap<u64, Pending<M>>,
+}
+
+#[derive(Debug)]
+struct Pending<M> {
+    total: u32,
+    held: usize,
+    parts: BTreeMap<u32, M>,
+}
+
+impl<M> Default for Assembler<M> {
+    fn default() -> Self {
+        Self {
+            pending: BTreeMap::new(),
+        }
+    }
+}
+
+impl<M: Parted> Assembler<M> {
+    /// An assembler holding nothing.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Steps with parts held but not yet complete.
+    pub fn unfinished(&self) -> usize {
+        self.pending.len()
+    }
+
+    /// Takes one part; returns its step whole (`first` 0) once this part completes it, `None`
+    /// while parts are missing or when the part repeats one held.
+    pub fn push(&mut self, part: M) -> Result<Option<M>, MessageError> {
+        let (step, first, total, count) = (part.step(), part.first(), part.total(), part.count());
+        let fits = (first as usize)
+            .checked_add(count)
+            .is_some_and(|end| end <= total as usize);
+        if !fits || (count == 0 && total > 0) {
+            return Err(MessageError::PartRange {
+                step,
+                first,
+                count,
+                total,
+            });
+        }
+        if first == 0 && count == total as usize {
+            self.pending.remove(&step);
+            return Ok(Some(part));
+        }
+        let p = self.pending.entry(step).or_insert_with(|| Pending {
+            total,
+            held: 0,
+            parts: BTreeMap::new(),
+        });
+        if p.total != total {
+            return Err(MessageError::PartTotal {
+                step,
+                expected: p.total,
+                got: total,
+            });
+        }
+        if let Some((&f, q)) = p.parts.range(..=first).next_back() {
+            if f == first && q.count() == count {
+                return Ok(None);
+            }
+            if f as usize + q.count() > first as usize {
+                return Err(MessageError::PartOverlap { step, first, count });
+            }
+        }
+        if let Some((&f, _)) = p.parts.range(first + 1..).next() {
+            if first as usize + count > f as usize {
+                return Err(MessageError::PartOverlap { step, first, count });
+            }
+        }
+        p.held += count;
+        p.parts.insert(first, part);
+        if p.held < p.total as usize {
+            while self.pending.len() > ASSEMBLING_STEPS {
+                if let Some((k, dropped)) = self.pending.pop_first() {
+                    tracing::warn!(
+                        step = k,
+                        grains = dropped.held,
+                        total = dropped.total,
+                        "dropped the unfinished parts of an old step"
+                    );
+                }
+            }
+            return Ok(None);
+        }
+        let done = self.pending.remove(&step).map(|p| p.parts);
+        self.pending.retain(|&k, _| k > step);
+        let mut parts = done.into_iter().flat_map(|m| m.into_values());
+        let Some(mut whole) = parts.next() else {
+            return Ok(None);
+        };
+        for next in parts {
+            whole.append(next);
+        }
+        whole.place(0, total);
+        Ok(Some(whole))
+    }
+}
+
+/// Reads the leading `version` of a CDR message (all messages of the contract begin with it).
+fn leading_version(bytes: &[u8]) -> Result<u32, WireError> {
+    CdrReader::new(bytes)?.u32("version")
+}
+
+/// Decodes grain states of any contract version: versions 1 and 2 have no `first` and `total`
+/// (a whole step), version 3 and later the layout of `GrainStates.msg`.
+pub fn decode_grain_states(bytes: &[u8]) -> Result<GrainStates, WireError> {
+    if leading_version(bytes)? >= 3 {
+        return GrainStates::from_cdr(bytes);
+    }
+    let m = legacy::GrainStates::from_cdr(bytes)?;
+    let total = m.x.len() as u32;
+    Ok(GrainStates {
+        version: m.version,
+        step: m.step,
+        time: m.time,
+        first: 0,
+        total,
+        ids: m.ids,
+        x: m.x,
+        z: m.z,
+        vx: m.vx,
+        vz: m.vz,
+        omega: m.omega,
+        diameter: m.diameter,
+        density: m.density,
+        fluid_fx: m.fluid_fx,
+        fluid_fz: m.fluid_fz,
+        contact_fz: m.contact_fz,
+    })
+}
+
+/// Decodes fluid samples of any contract version (versions 1 and 2: a whole step, no `first` and
+/// `total`).
+pub fn decode_fluid_samples(bytes: &[u8]) -> Result<FluidSampleSet, WireError> {
+    if leading_version(bytes)? >= 3 {
+        return FluidSampleSet::from_cdr(bytes);
+    }
+    let m = legacy::FluidSamples::from_cdr(bytes)?;
+    Ok(FluidSampleSet {
+        version: m.version,
+        step: m.step,
+        time: m.time,
+        first: 0,
+        total: m.u.len() as u32,
+        u: m.u,
+        w: m.w,
+        density: m.density,
+    })
+}
+
+/// The layouts of contract versions 1 and 2, for reading old recordings.
+pub mod legacy {
+    use super::super::wire::wire_message;
+    use crate::math::Real;
+
+    wire_message! {
+        /// `GrainStates` of contract versions 1 and 2 (no `first`, `total`).
+        #[derive(Debug, Clone, PartialEq, Default)]
+        pub struct GrainStates: "dumpsim_msgs/msg/GrainStates" {
+            /// Contract version.
+            pub version: u32,
+            /// Coupling step index.
+            pub step: u64,
+            /// Simulated time (s).
+            pub time: Real,
+            /// Grain ids.
+            pub ids: Vec<u32>,
+            /// Centre x (m).
+            pub x: Vec<Real>,
+            /// Centre z (m).
+            pub z: Vec<Real>,
+            /// Velocity x (m/s).
+            pub vx: Vec<Real>,
+            /// Velocity z (m/s).
+            pub vz: Vec<Real>,
+            /// Angular velocity (rad/s).
+            pub omega: Vec<Real>,
+            /// Diameter (m).
+            pub diameter: Vec<Real>,
+            /// Material density (kg/m³).
+            pub density: Vec<Real>,
+            /// Fluid force x (N).
+            pub fluid_fx: Vec<Real>,
+            /// Fluid force z (N).
+            pub fluid_fz: Vec<Real>,
+            /// Vertical contact force (N).
+            pub contact_fz: Vec<Real>,
+        }
+    }
+
+    wire_message! {
+        /// `FluidSamples` of contract versions 1 and 2 (no `first`, `total`).
+        #[derive(Debug, Clone, PartialEq, Default)]
+        pub struct FluidSamples: "dumpsim_msgs/msg/FluidSamples" {
+            /// Contract version.
+            pub version: u32,
+            /// Coupling step index.
+            pub step: u64,
+            /// Simulated time (s).
+            pub time: Real,
+            /// Fluid velocity x (m/s).
+            pub u: Vec<Real>,
+            /// Fluid velocity z (m/s).
+            pub w: Vec<Real>,
+            /// Mixture density (kg/m³).
+            pub density: Vec<Real>,
+        }
+    }
+}
+
 impl CdrField for FinishReason {
     const ROS_TYPE: &'static str = "uint8";
     fn write(&self, w: &mut CdrWriter) {
@@ -546,6 +985,8 @@ mod tests {
             version: CONTRACT_VERSION,
             step,
             time: step as Real * 0.005,
+            first: 0,
+            total: n as u32,
             ids: (10..10 + n as u32).collect(),
             x: f(1),
             z: f(2),
@@ -640,6 +1081,133 @@ mod tests {
                 ..
             })
         ));
+    }
+
+    #[test]
+    fn parts_of_a_step_in_any_order_and_repeated_assemble_to_the_whole_step() {
+        let whole = states(7, 2000);
+        let parts = whole.wire_parts();
+        assert_eq!(
+            parts
+                .iter()
+                .map(|p| (p.first, p.total, p.len()))
+                .collect::<Vec<_>>(),
+            vec![(0, 2000, 900), (900, 2000, 900), (1800, 2000, 200)]
+        );
+        assert!(parts
+            .iter()
+            .all(|p| p.ids.is_empty() && p.validate() == Ok(())));
+        let mut a = Assembler::new();
+        assert_eq!(a.push(parts[2].clone()), Ok(None));
+        assert_eq!(a.push(parts[0].clone()), Ok(None));
+        assert_eq!(a.push(parts[2].clone()), Ok(None), "a repeat is ignored");
+        let got = a.push(parts[1].clone()).unwrap().expect("complete");
+        assert_eq!(got, whole.without_statics());
+        assert_eq!(a.unfinished(), 0);
+        // Step 0 carries the statics in every part and assembles to the message the DEM made.
+        let zero = states(0, 1801);
+        let mut a = Assembler::new();
+        let mut out = None;
+        for p in zero.wire_parts().into_iter().rev() {
+            assert!(p.carries_statics());
+            out = a.push(p).unwrap();
+        }
+        assert_eq!(out, Some(zero));
+        // A step that fits one part is handed out at once; so is a step without grains.
+        let small = states(3, 5);
+        assert_eq!(Assembler::new().push(small.clone()), Ok(Some(small)));
+        let empty = states(4, 0).wire_parts();
+        assert_eq!(empty.len(), 1);
+        assert_eq!(
+            Assembler::new().push(empty[0].clone()),
+            Ok(Some(empty[0].clone()))
+        );
+        // Fluid samples the same way, and a completed step drops an unfinished older one.
+        let f = FluidSampleSet {
+            version: CONTRACT_VERSION,
+            step: 9,
+            time: 0.045,
+            first: 0,
+            total: 1000,
+            u: (0..1000).map(|i| i as Real).collect(),
+            w: vec![0.5; 1000],
+            density: vec![1000.0; 1000],
+        };
+        let fp = f.parts(PART_GRAINS);
+        let mut a = Assembler::new();
+        let mut old = f.clone();
+        old.step = 8;
+        assert_eq!(a.push(old.parts(PART_GRAINS).remove(0)), Ok(None));
+        assert_eq!(a.push(fp[1].clone()), Ok(None));
+        assert_eq!(a.unfinished(), 2);
+        assert_eq!(a.push(fp[0].clone()), Ok(Some(f)));
+        assert_eq!(a.unfinished(), 0);
+    }
+
+    #[test]
+    fn parts_that_do_not_fit_their_step_disagree_or_overlap_are_refused() {
+        let parts = states(5, 1000).wire_parts();
+        let mut beyond = parts[1].clone();
+        beyond.first = 901;
+        assert_eq!(
+            Assembler::new().push(beyond),
+            Err(MessageError::PartRange {
+                step: 5,
+                first: 901,
+                count: 100,
+                total: 1000
+            })
+        );
+        let mut empty = parts[1].clone();
+        empty.x.clear();
+        assert!(matches!(
+            Assembler::new().push(empty),
+            Err(MessageError::PartRange { count: 0, .. })
+        ));
+        let mut a = Assembler::new();
+        a.push(parts[0].clone()).unwrap();
+        let mut other_total = parts[1].clone();
+        other_total.total = 1001;
+        assert_eq!(
+            a.push(other_total),
+            Err(MessageError::PartTotal {
+                step: 5,
+                expected: 1000,
+                got: 1001
+            })
+        );
+        // Shifted into the part held (from grain 899), or a longer part from the same grain.
+        let shifted = states(5, 1000).slice(0, 101);
+        let mut shifted = shifted;
+        shifted.place(899, 1000);
+        assert_eq!(
+            a.push(shifted),
+            Err(MessageError::PartOverlap {
+                step: 5,
+                first: 899,
+                count: 101
+            })
+        );
+        let mut longer = states(5, 1000).without_statics().slice(0, 950);
+        longer.place(0, 1000);
+        assert!(matches!(
+            a.push(longer),
+            Err(MessageError::PartOverlap { first: 0, .. })
+        ));
+        // Refusals leave what was held: the right part still completes the step.
+        assert!(a.push(parts[1].clone()).unwrap().is_some());
+    }
+
+    #[test]
+    fn a_part_after_step_zero_travels_unfragmented_on_loopback() {
+        // RustDDS sends a payload unfragmented when it fits the interface MTU less the IPv4, UDP
+        // and RTPS headers (48), a heartbeat (32) and the DATA submessage (48): on loopback
+        // (MTU 65,536) 65,408 bytes.
+        let parts = states(5, 100_000).wire_parts();
+        assert_eq!(parts.len(), 100_000usize.div_ceil(PART_GRAINS));
+        let largest = parts.iter().map(|p| p.to_cdr().len()).max().unwrap();
+        assert!(largest <= 65_536 - 48 - 32 - 48, "{largest} bytes");
+        assert!(largest > 64 * PART_GRAINS, "{largest} bytes");
     }
 
     #[test]

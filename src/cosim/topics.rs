@@ -131,6 +131,33 @@ impl Topic {
         }
     }
 
+    /// Whether this topic's messages are parts of a step (contract version 3: grain states and
+    /// fluid samples, at most [`super::messages::PART_GRAINS`] grains a message).
+    pub fn is_parted(self) -> bool {
+        matches!(self, Topic::GrainStates | Topic::FluidSamples)
+    }
+
+    /// The keep-last history depth of the topic's writers and readers. The parted topics keep
+    /// [`PARTED_DEPTH`] samples: a reliable writer waits once that many are unacknowledged, so a
+    /// step's parts go out without waiting up to `PARTED_DEPTH / 2` parts (230,400 grains), a
+    /// step and its repeat in flight. `/clock` keeps 1 (best effort), the others 32.
+    pub fn history_depth(self) -> usize {
+        match self {
+            Topic::Clock => 1,
+            t if t.is_parted() => PARTED_DEPTH,
+            _ => 32,
+        }
+    }
+
+    /// The liveliness lease the topic's writers offer, when not automatic with an infinite lease.
+    /// The parted topics offer manual-by-topic liveliness with [`PARTED_LEASE_MS`]: RustDDS's
+    /// reliable writer sends its periodic heartbeat every lease / 3 (10 ms) instead of every 1 s,
+    /// so a lost part is noticed and repaired within about 10 ms; each part written asserts the
+    /// liveliness, and between steps it may lapse (nothing in the contract depends on it).
+    pub fn liveliness_lease_ms(self) -> Option<u64> {
+        self.is_parted().then_some(PARTED_LEASE_MS)
+    }
+
     /// Whether this topic is decimated (carries a step and may be thinned).
     pub fn is_stepped(self) -> bool {
         matches!(
@@ -139,6 +166,12 @@ impl Topic {
         )
     }
 }
+
+/// History depth of the parted topics ([`Topic::history_depth`]).
+pub const PARTED_DEPTH: usize = 512;
+
+/// Liveliness lease of the parted topics' writers, ms ([`Topic::liveliness_lease_ms`]).
+pub const PARTED_LEASE_MS: u64 = 30;
 
 /// `rosgraph_msgs/msg/Clock` as ROS 2 defines it.
 const CLOCK_MSG: &str = "# This message communicates the current time.\n\

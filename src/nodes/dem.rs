@@ -9,7 +9,7 @@ use crate::cosim::protocol::{DemCommand, DemEndpoint, Outcome, ProtocolError, Ro
 use crate::cosim::topics::Topic;
 use crate::scenario::barge::{BargeDump, EndReason, Progress};
 use crate::scenario::Scenario;
-use crate::transport::{publish, DemLink, Greet, Hello, TransportConfig};
+use crate::transport::{publish, publish_parts, DemLink, Greet, Hello, TransportConfig};
 use std::time::{Duration, Instant};
 
 /// Publishes `states` (and the DEM hello) until the samples of its step arrive; returns them.
@@ -35,18 +35,26 @@ pub(super) fn exchange_step(
             publish(&link.finish, Topic::Finish, fin)?;
             return Err(NodeError::Interrupted(states.step));
         }
-        publish(
-            &link.states,
-            Topic::GrainStates,
-            states.for_the_wire().into_owned(),
-        )?;
+        publish_parts(&link.states, Topic::GrainStates, states.wire_parts())?;
         let until = Instant::now() + Duration::from_millis(250);
-        while let Some(m) = link.samples.take_until(until) {
+        while let Some(got) = link.samples.take_until(until) {
+            let m = match got {
+                Ok(m) => m,
+                Err((step, e)) => {
+                    let e = ProtocolError::Malformed {
+                        what: "fluid samples",
+                        source: e,
+                    };
+                    tracing::warn!("refused fluid samples: {e}");
+                    watch.samples(states.step, step, &Err(e));
+                    continue;
+                }
+            };
             if de.is_finished() {
                 // The last states: their samples only acknowledge that the fluid reached the end.
                 let verdict = de.on_final_samples(m.step, || m.validate(n));
                 let acknowledged = verdict.as_ref().is_ok_and(|a| *a);
-                watch.samples(states.step, &m, &verdict.map(|_| ()));
+                watch.samples(states.step, m.step, &verdict.map(|_| ()));
                 if acknowledged {
                     return Ok((m, vec![]));
                 }
@@ -54,16 +62,16 @@ pub(super) fn exchange_step(
             }
             match de.on_samples(m.step, || m.validate(n)) {
                 Ok(Outcome::Duplicate(k)) => {
-                    watch.samples(states.step, &m, &Ok(()));
+                    watch.samples(states.step, m.step, &Ok(()));
                     tracing::debug!(step = k, "duplicate fluid samples ignored")
                 }
                 Ok(Outcome::Run(cmds)) => {
-                    watch.samples(states.step, &m, &Ok(()));
+                    watch.samples(states.step, m.step, &Ok(()));
                     return Ok((m, cmds));
                 }
                 Err(e @ (ProtocolError::Malformed { .. } | ProtocolError::OutOfOrder { .. })) => {
                     tracing::warn!("refused fluid samples: {e}");
-                    watch.samples(states.step, &m, &Err(e));
+                    watch.samples(states.step, m.step, &Err(e));
                 }
                 Err(e) => return Err(e.into()),
             }

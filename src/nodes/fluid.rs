@@ -4,11 +4,11 @@
 use super::{silent, FluidNodeOutcome, NodeError};
 use crate::cosim::driver::{fluid_digest, CoupledError};
 use crate::cosim::fluid_side::FluidSide;
-use crate::cosim::messages::{FinishReason, FluidSampleSet, GrainStates};
+use crate::cosim::messages::{FinishReason, FluidSampleSet, GrainStates, Parted, PART_GRAINS};
 use crate::cosim::protocol::{FluidEndpoint, Outcome, ProtocolError, Role};
 use crate::cosim::topics::Topic;
 use crate::scenario::Scenario;
-use crate::transport::{publish, FluidLink, Greet, Hello, TransportConfig};
+use crate::transport::{publish, publish_parts, FluidLink, Greet, Hello, TransportConfig};
 use std::time::{Duration, Instant};
 
 /// Runs the fluid node: handshake, answer every step, stop on the final message.
@@ -54,7 +54,7 @@ pub fn run_fluid_node(
             }
             break;
         }
-        let Some(mut states) = link
+        let Some(got) = link
             .states
             .take_until(Instant::now() + Duration::from_millis(100))
         else {
@@ -71,6 +71,13 @@ pub fn run_fluid_node(
             }
             continue;
         };
+        let mut states = match got {
+            Ok(m) => m,
+            Err((step, e)) => {
+                tracing::warn!("refused a part of the grain states of step {step}: {e}");
+                continue;
+            }
+        };
         waited_since = Instant::now();
         let outcome = match fe.on_states(states.step, || {
             states.validate()?;
@@ -86,7 +93,7 @@ pub fn run_fluid_node(
         match outcome {
             Outcome::Duplicate(k) => {
                 if let Some(a) = answered.as_ref().filter(|a| a.step == k) {
-                    publish(&link.samples, Topic::FluidSamples, a.clone())?;
+                    publish_parts(&link.samples, Topic::FluidSamples, a.parts(PART_GRAINS))?;
                 }
             }
             Outcome::Run(cmds) => {
@@ -94,7 +101,7 @@ pub fn run_fluid_node(
                 for c in cmds {
                     let published = fluid.execute(c, &states).map_err(CoupledError::from)?;
                     if let Some(m) = published {
-                        publish(&link.samples, Topic::FluidSamples, m.clone())?;
+                        publish_parts(&link.samples, Topic::FluidSamples, m.parts(PART_GRAINS))?;
                         answer_s += t.elapsed().as_secs_f64();
                         answered = Some(m);
                         observe(&states, &fluid);

@@ -4,7 +4,8 @@
 //! same order, so a serial multi-process run ends bit for bit where the in-process run ends.
 //!
 //! Start-up: the DEM fills and settles the load, then both nodes exchange `Hello` (contract version and
-//! scenario digest must agree). Steps: the DEM publishes the grain states of step k and re-sends them
+//! scenario digest must agree). Steps: the DEM publishes the grain states of step k (in parts of at
+//! most 900 grains, contract version 3; each side puts the other's parts together) and re-sends them
 //! (with its `Hello`) every 250 ms until the samples of step k arrive; the fluid answers a repeated
 //! step with the samples it already computed. End: the DEM publishes its last states, waits for their
 //! samples, then publishes `Finish` until the fluid acknowledges with a `Hello` of role `fluid-done`.
@@ -15,7 +16,6 @@
 //! node); this file holds what they share (errors, outcomes, the partner watch).
 
 use crate::cosim::driver::CoupledError;
-use crate::cosim::messages::FluidSampleSet;
 use crate::cosim::protocol::{ProtocolError, Role};
 use crate::scenario::barge::{DumpError, DumpOutcome, FillReport};
 use crate::transport::{Hello, TransportConfig, TransportError};
@@ -117,15 +117,10 @@ pub(super) fn silent(peer: Role, waited: f64, last: Option<u64>, c: &TransportCo
 pub trait PartnerWatch {
     /// The partner's handshake was accepted.
     fn handshake(&mut self, _peer: &Hello) {}
-    /// A samples message arrived while the DEM waited for step `expected`; `verdict` is `Ok` for an
-    /// accepted answer or an ignored repeat, `Err` with the reason it was refused.
-    fn samples(
-        &mut self,
-        _expected: u64,
-        _m: &FluidSampleSet,
-        _verdict: &Result<(), ProtocolError>,
-    ) {
-    }
+    /// The samples of step `step` arrived whole, or a part of them was refused, while the DEM
+    /// waited for step `expected`; `verdict` is `Ok` for an accepted answer or an ignored repeat,
+    /// `Err` with the reason it was refused.
+    fn samples(&mut self, _expected: u64, _step: u64, _verdict: &Result<(), ProtocolError>) {}
     /// The partner acknowledged the final message.
     fn acknowledged(&mut self) {}
 }

@@ -125,13 +125,19 @@ pub fn feed_fluid_node<R: std::io::Read>(
         }
         recorded.retain(|&k, _| k > states.step);
     }
-    // The end, as the DEM ends a run.
-    let fin = finish.unwrap_or(Finish {
-        version: CONTRACT_VERSION,
-        step: de.awaiting().saturating_sub(1),
-        time: de.awaiting().saturating_sub(1) as f64 * s.coupling.interval,
-        reason: FinishReason::EndTime,
-    });
+    // The end, as the DEM ends a run (in this contract's version, as the grain states).
+    let fin = finish.map_or(
+        Finish {
+            version: CONTRACT_VERSION,
+            step: de.awaiting().saturating_sub(1),
+            time: de.awaiting().saturating_sub(1) as f64 * s.coupling.interval,
+            reason: FinishReason::EndTime,
+        },
+        |f| Finish {
+            version: CONTRACT_VERSION,
+            ..f
+        },
+    );
     report.acknowledged = match finish_run(&mut link, fin, fin.step) {
         Ok(()) => true,
         Err(NodeError::Transport(TransportError::PeerSilent { .. })) => false,

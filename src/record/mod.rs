@@ -24,7 +24,10 @@ pub mod read;
 pub mod recover;
 pub mod write;
 
-use crate::cosim::messages::{Finish, FluidField, FluidSampleSet, GrainStates, Hello, RosClock};
+use crate::cosim::messages::{
+    decode_fluid_samples, decode_grain_states, Finish, FluidField, FluidSampleSet, GrainStates,
+    Hello, RosClock,
+};
 pub use crate::cosim::topics::{with_dependencies, Topic};
 use crate::cosim::wire::{WireError, WireMessage};
 
@@ -96,12 +99,13 @@ impl Recorded {
         }
     }
 
-    /// Decodes CDR bytes of a message of `topic`.
+    /// Decodes CDR bytes of a message of `topic` (grain states and fluid samples of any contract
+    /// version, by their leading `version`).
     pub fn from_cdr(topic: Topic, bytes: &[u8]) -> Result<Self, WireError> {
         Ok(match topic {
             Topic::Hello => Recorded::Hello(Hello::from_cdr(bytes)?),
-            Topic::GrainStates => Recorded::GrainStates(GrainStates::from_cdr(bytes)?),
-            Topic::FluidSamples => Recorded::FluidSamples(FluidSampleSet::from_cdr(bytes)?),
+            Topic::GrainStates => Recorded::GrainStates(decode_grain_states(bytes)?),
+            Topic::FluidSamples => Recorded::FluidSamples(decode_fluid_samples(bytes)?),
             Topic::FluidField => Recorded::FluidField(FluidField::from_cdr(bytes)?),
             Topic::Finish => Recorded::Finish(Finish::from_cdr(bytes)?),
             Topic::Clock => Recorded::Clock(RosClock::from_cdr(bytes)?),
@@ -112,13 +116,25 @@ impl Recorded {
 /// The QoS a topic is offered with, as the `offered_qos_profiles` YAML of rosbag2 (version 9:
 /// enums as lower-case strings; durations as sec/nsec, "infinite" as rmw's maximum).
 pub fn offered_qos_yaml(topic: Topic) -> String {
-    let (reliability, depth) = match topic {
-        Topic::Clock => ("best_effort", 1),
-        _ => ("reliable", 32),
+    let reliability = match topic {
+        Topic::Clock => "best_effort",
+        _ => "reliable",
     };
+    let depth = topic.history_depth();
     let inf = "\n    sec: 9223372036\n    nsec: 854775807";
+    let (liveliness, lease) = match topic.liveliness_lease_ms() {
+        Some(ms) => (
+            "manual_by_topic",
+            format!(
+                "\n    sec: {}\n    nsec: {}",
+                ms / 1000,
+                (ms % 1000) * 1_000_000
+            ),
+        ),
+        None => ("automatic", inf.to_string()),
+    };
     format!(
-        "- history: keep_last\n  depth: {depth}\n  reliability: {reliability}\n  durability: volatile\n  deadline:{inf}\n  lifespan:{inf}\n  liveliness: automatic\n  liveliness_lease_duration:{inf}\n  avoid_ros_namespace_conventions: false"
+        "- history: keep_last\n  depth: {depth}\n  reliability: {reliability}\n  durability: volatile\n  deadline:{inf}\n  lifespan:{inf}\n  liveliness: {liveliness}\n  liveliness_lease_duration:{lease}\n  avoid_ros_namespace_conventions: false"
     )
 }
 

@@ -4,6 +4,7 @@
 //! truncation as a warning ([`RecordingReader::truncated`]), not as an error.
 
 use super::{Recorded, Topic};
+use crate::cosim::messages::{Assembler, FluidSampleSet, GrainStates};
 use crate::cosim::wire::WireError;
 use mcap::records::Record;
 use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
@@ -179,6 +180,14 @@ pub struct RecordingReader<R: Read> {
     seen_header: bool,
     /// Per grain-states channel, the ids, diameters and densities of its first message.
     statics: HashMap<u16, Option<crate::cosim::messages::GrainStatics>>,
+    /// Per channel, the parts of the steps not yet complete (contract version 3) and their bytes.
+    parts: HashMap<u16, (Parts, usize)>,
+}
+
+/// The parts of a parted channel being put together.
+enum Parts {
+    States(Assembler<GrainStates>),
+    Samples(Assembler<FluidSampleSet>),
 }
 
 impl RecordingReader<std::io::BufReader<std::fs::File>> {
@@ -215,6 +224,7 @@ impl<R: Read> RecordingReader<R> {
             done: false,
             seen_header: false,
             statics: HashMap::new(),
+            parts: HashMap::new(),
         }
     }
 
@@ -369,29 +379,53 @@ impl<R: Read> RecordingReader<R> {
                         channel: header.channel_id,
                     });
                 };
-                let mut message =
+                let message =
                     Recorded::from_cdr(ch.kind, &data).map_err(|e| ReadError::Message {
                         path: path(),
                         topic: ch.topic.clone(),
                         sequence: header.sequence,
                         source: e,
                     })?;
+                let grains = |source| ReadError::Grains {
+                    path: path(),
+                    topic: ch.topic.clone(),
+                    sequence: header.sequence,
+                    source,
+                };
+                // Contract version 3: a step may come in parts; a message is handed out once
+                // its step is whole (and holds the bytes of all its parts).
+                let (parts, held) = self.parts.entry(header.channel_id).or_insert_with(|| {
+                    let p = match ch.kind {
+                        Topic::FluidSamples => Parts::Samples(Assembler::new()),
+                        _ => Parts::States(Assembler::new()),
+                    };
+                    (p, 0)
+                });
+                *held += data.len();
+                let whole = match (message, parts) {
+                    (Recorded::GrainStates(g), Parts::States(a)) => {
+                        a.push(g).map_err(grains)?.map(Recorded::GrainStates)
+                    }
+                    (Recorded::FluidSamples(m), Parts::Samples(a)) => {
+                        a.push(m).map_err(grains)?.map(Recorded::FluidSamples)
+                    }
+                    (other, _) => Some(other),
+                };
+                let Some(mut message) = whole else {
+                    return Ok(None);
+                };
+                let bytes = std::mem::take(held);
                 if let Recorded::GrainStates(g) = &mut message {
                     // Contract version 2: the statics come once; every message read is whole.
                     g.complete(self.statics.entry(header.channel_id).or_default())
-                        .map_err(|e| ReadError::Grains {
-                            path: path(),
-                            topic: ch.topic.clone(),
-                            sequence: header.sequence,
-                            source: e,
-                        })?;
+                        .map_err(grains)?;
                 }
                 self.messages += 1;
                 return Ok(Some(ReadItem::Message {
                     topic: ch.topic.clone(),
                     log_time: header.log_time,
                     publish_time: header.publish_time,
-                    bytes: data.len(),
+                    bytes,
                     message,
                 }));
             }

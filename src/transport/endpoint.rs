@@ -2,6 +2,7 @@
 //! the inbox that waits for a message without spinning.
 
 use super::{Discovery, TransportConfig, TransportError};
+use crate::cosim::messages::{Assembler, MessageError, Parted};
 use crate::cosim::topics::Topic;
 use ros2_client::{
     qos::{Durability, History, WhenFull},
@@ -12,11 +13,25 @@ use serde::{Deserialize, Serialize};
 use std::net::{IpAddr, Ipv4Addr};
 use std::time::{Duration, Instant};
 
-fn qos() -> QosProfile {
+/// Reliable, volatile, keep-last [`Topic::history_depth`].
+fn qos(topic: Topic) -> QosProfile {
     QosProfile::publisher_default()
         .reliability_reliable(WhenFull::Wait(Duration::from_secs(2)))
         .durability(Durability::Volatile)
-        .history(History::KeepLast { depth: 32 })
+        .history(History::KeepLast {
+            depth: topic.history_depth(),
+        })
+}
+
+/// A writer's QoS: [`qos`], with the liveliness lease of [`Topic::liveliness_lease_ms`] (the
+/// parted topics: a 10 ms heartbeat, so a lost part is repaired at once).
+fn writer_qos(topic: Topic) -> QosProfile {
+    match topic.liveliness_lease_ms() {
+        Some(ms) => qos(topic)
+            .liveliness(ros2_client::qos::Liveliness::ManualByTopic)
+            .liveliness_lease(Some(Duration::from_millis(ms))),
+        None => qos(topic),
+    }
 }
 
 /// A DDS participant, context and node bound as configured.
@@ -72,7 +87,7 @@ impl Endpoint {
             .create_topic(
                 &n,
                 MessageTypeName::new("dumpsim_msgs", topic.type_short_name()),
-                &qos(),
+                &qos(topic),
             )
             .map_err(setup)
     }
@@ -83,7 +98,9 @@ impl Endpoint {
         topic: Topic,
     ) -> Result<Publisher<M>, TransportError> {
         let t = self.topic(topic)?;
-        self.node.create_publisher(&t, Some(qos())).map_err(setup)
+        self.node
+            .create_publisher(&t, Some(writer_qos(topic)))
+            .map_err(setup)
     }
 
     /// A publisher on the global `/clock` topic (`rosgraph_msgs/msg/Clock`).
@@ -108,7 +125,7 @@ impl Endpoint {
     ) -> Result<Subscription<M>, TransportError> {
         let t = self.topic(topic)?;
         self.node
-            .create_subscription(&t, Some(qos()))
+            .create_subscription(&t, Some(qos(topic)))
             .map_err(setup)
     }
 }
@@ -154,6 +171,46 @@ impl<M: 'static + for<'de> Deserialize<'de>> Inbox<M> {
             }
         }
     }
+}
+
+/// An [`Inbox`] of a parted topic (contract version 3: grain states or fluid samples in parts):
+/// hands out whole steps, put together by an [`Assembler`].
+pub struct StepInbox<M: 'static> {
+    inbox: Inbox<M>,
+    assembler: Assembler<M>,
+}
+
+impl<M: 'static + Parted + for<'de> Deserialize<'de>> StepInbox<M> {
+    /// Wraps a subscription.
+    pub fn new(sub: Subscription<M>) -> Self {
+        Self {
+            inbox: Inbox::new(sub),
+            assembler: Assembler::new(),
+        }
+    }
+
+    /// Takes parts until one completes a step (its whole message) or is refused (its step and
+    /// why), waiting until `deadline`; `None` on time-out.
+    pub fn take_until(&mut self, deadline: Instant) -> Option<Result<M, (u64, MessageError)>> {
+        loop {
+            let part = self.inbox.take_until(deadline)?;
+            let step = part.step();
+            match self.assembler.push(part) {
+                Ok(Some(whole)) => return Some(Ok(whole)),
+                Ok(None) => {}
+                Err(e) => return Some(Err((step, e))),
+            }
+        }
+    }
+}
+
+/// Publishes the parts of one step in order, naming the topic in the error.
+pub fn publish_parts<M: Serialize>(
+    p: &Publisher<M>,
+    topic: Topic,
+    parts: Vec<M>,
+) -> Result<(), TransportError> {
+    parts.into_iter().try_for_each(|m| publish(p, topic, m))
 }
 
 /// Publishes, naming the topic in the error.

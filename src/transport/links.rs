@@ -1,8 +1,8 @@
 //! The topics each node uses, bundled per role (DEM, fluid, recorder), and the handshake.
 
-use super::{publish, setup, Endpoint, Inbox, TransportConfig, TransportError};
+use super::{publish, setup, Endpoint, Inbox, StepInbox, TransportConfig, TransportError};
 use crate::cosim::messages::Hello;
-use crate::cosim::messages::{Finish, FluidSampleSet, GrainStates};
+use crate::cosim::messages::{Assembler, Finish, FluidSampleSet, GrainStates, Parted};
 use crate::cosim::protocol::Role;
 use crate::cosim::topics::Topic;
 use ros2_client::{qos::History, MessageTypeName, Name, Publisher, QosProfile, Subscription};
@@ -16,8 +16,8 @@ pub struct DemLink {
     pub hello_in: Inbox<Hello>,
     /// `<ns>/grain_states`.
     pub states: Publisher<GrainStates>,
-    /// `<ns>/fluid_samples`.
-    pub samples: Inbox<FluidSampleSet>,
+    /// `<ns>/fluid_samples`, whole steps.
+    pub samples: StepInbox<FluidSampleSet>,
     /// `<ns>/finish`.
     pub finish: Publisher<Finish>,
     /// `/clock` (`rosgraph_msgs/msg/Clock`, global, not namespaced), the simulated time.
@@ -32,8 +32,8 @@ pub struct FluidLink {
     pub hello_out: Publisher<Hello>,
     /// `<ns>/hello` in (the DEM's).
     pub hello_in: Inbox<Hello>,
-    /// `<ns>/grain_states`.
-    pub states: Inbox<GrainStates>,
+    /// `<ns>/grain_states`, whole steps.
+    pub states: StepInbox<GrainStates>,
     /// `<ns>/fluid_samples`.
     pub samples: Publisher<FluidSampleSet>,
     /// `<ns>/fluid_field`, every `field_every` steps.
@@ -52,7 +52,7 @@ impl DemLink {
             hello_out: e.publisher(Topic::Hello)?,
             hello_in: Inbox::new(e.subscription(Topic::Hello)?),
             states: e.publisher(Topic::GrainStates)?,
-            samples: Inbox::new(e.subscription(Topic::FluidSamples)?),
+            samples: StepInbox::new(e.subscription(Topic::FluidSamples)?),
             finish: e.publisher(Topic::Finish)?,
             clock: e.clock_publisher()?,
             endpoint: e,
@@ -67,7 +67,7 @@ impl FluidLink {
         Ok(Self {
             hello_out: e.publisher(Topic::Hello)?,
             hello_in: Inbox::new(e.subscription(Topic::Hello)?),
-            states: Inbox::new(e.subscription(Topic::GrainStates)?),
+            states: StepInbox::new(e.subscription(Topic::GrainStates)?),
             samples: e.publisher(Topic::FluidSamples)?,
             field: e.publisher(Topic::FluidField)?,
             finish: Inbox::new(e.subscription(Topic::Finish)?),
@@ -158,6 +158,14 @@ pub fn handshake(
     }
 }
 
+/// Puts a part into `a`: its step whole once complete; a refused part is logged.
+fn whole<M: Parted>(a: &mut Assembler<M>, part: M) -> Option<M> {
+    a.push(part).unwrap_or_else(|e| {
+        tracing::warn!("refused a part: {e}");
+        None
+    })
+}
+
 /// Every topic of a run as the recorder sees them: all subscribed, nothing published but its own
 /// `Hello` (role `recorder`), with one readiness poll over all of them.
 pub struct RecorderLink {
@@ -169,6 +177,10 @@ pub struct RecorderLink {
     field: Subscription<crate::cosim::messages::FluidField>,
     finish: Subscription<Finish>,
     clock: Subscription<crate::cosim::messages::RosClock>,
+    /// The grain states and samples come in parts (contract version 3); the recorder records
+    /// whole steps.
+    states_parts: Assembler<GrainStates>,
+    samples_parts: Assembler<FluidSampleSet>,
     poll: Option<(rustdds::mio1::Poll, rustdds::mio1::Events)>,
     /// Endpoint (declared last: readers and writers drop before their participant).
     pub endpoint: Endpoint,
@@ -182,8 +194,8 @@ fn source_ns(info: &ros2_client::MessageInfo) -> Option<u64> {
 }
 
 impl RecorderLink {
-    /// Creates the recorder's subscriptions (reliable keep-last 32 like the writers; `/clock`
-    /// best-effort like its writer).
+    /// Creates the recorder's subscriptions (reliable, the writers' depths; `/clock` best-effort
+    /// like its writer).
     pub fn new(config: TransportConfig) -> Result<Self, TransportError> {
         use rustdds::mio1::{Events, Interest, Poll, Token};
         let mut e = Endpoint::new(config, "dumpsim_recorder")?;
@@ -204,6 +216,8 @@ impl RecorderLink {
             field: e.subscription(Topic::FluidField)?,
             finish: e.subscription(Topic::Finish)?,
             clock,
+            states_parts: Assembler::new(),
+            samples_parts: Assembler::new(),
             poll: None,
             endpoint: e,
         };
@@ -255,8 +269,10 @@ impl RecorderLink {
                     };
                 }
                 take!(self.hello, |m| Some(Recorded::Hello(m)));
-                take!(self.states, |m| Some(Recorded::GrainStates(m)));
-                take!(self.samples, |m| Some(Recorded::FluidSamples(m)));
+                take!(self.states, |m| whole(&mut self.states_parts, m)
+                    .map(Recorded::GrainStates));
+                take!(self.samples, |m| whole(&mut self.samples_parts, m)
+                    .map(Recorded::FluidSamples));
                 take!(self.field, |m| Some(Recorded::FluidField(m)));
                 take!(self.finish, |m| Some(Recorded::Finish(m)));
                 take!(self.clock, |m| Some(Recorded::Clock(m)));

@@ -11,7 +11,11 @@
 //!   No spinner runs, so ros2-client's own `/clock` reader (typed `builtin_interfaces/Time`) is never
 //!   created and the type clash noted in PITFALLS.md does not arise.
 //! * QoS: reliable, volatile, keep-last 32 on both writers and readers (a reader's default is
-//!   best-effort depth 1, which would lose samples under load).
+//!   best-effort depth 1, which would lose samples under load); keep-last 512 on the grain states
+//!   and fluid samples, which travel in parts of at most 900 grains (contract version 3), and on
+//!   their writers manual-by-topic liveliness with a 30 ms lease, which makes RustDDS heartbeat
+//!   every 10 ms instead of every second, so that a lost part is repaired within milliseconds
+//!   ([`crate::cosim::topics::Topic::history_depth`]). [`StepInbox`] puts each step back together.
 //! * Matching is not delivery: the DEM re-sends the grain states of a step until the samples of that
 //!   step arrive, and the fluid answers a repeated step with the samples it already computed; the
 //!   protocol ignores the duplicates, so nothing is applied twice.
@@ -34,7 +38,7 @@ mod security;
 
 pub use config::{Discovery, TransportConfig};
 use endpoint::setup;
-pub use endpoint::{publish, Endpoint, Inbox};
+pub use endpoint::{publish, publish_parts, Endpoint, Inbox, StepInbox};
 pub use links::{handshake, DemLink, FluidLink, Greet, RecorderLink};
 pub use security::{
     is_noise, refusal_report, refusals, unprotected_dropped, Refusal, RefusalLayer, Security,

@@ -2,12 +2,13 @@
 //! contract but breaks one point of it, chosen by `--defect`:
 //! * `short` — from step 2 on its samples have one entry fewer than there are grains;
 //! * `nan` — from step 2 on the first grain's `u` is NaN;
-//! * `no-ack` — answers every step but never acknowledges the final message.
+//! * `no-ack` — answers every step but never acknowledges the final message;
+//! * `overlap` — from step 2 on its samples come in two parts that both hold the middle grain.
 //!
 //! Usage: `broken_fluid_node --defect short --scenario FILE --namespace NS` (ROS_DOMAIN_ID from the
 //! environment; loopback-only discovery).
 
-use dumpsim::cosim::messages::{FluidSampleSet, Hello, CONTRACT_VERSION};
+use dumpsim::cosim::messages::{FluidSampleSet, Hello, Parted, CONTRACT_VERSION};
 use dumpsim::cosim::protocol::Role;
 use dumpsim::cosim::topics::Topic;
 use dumpsim::transport::{publish, FluidLink, Greet, TransportConfig};
@@ -69,6 +70,16 @@ fn main() -> anyhow::Result<()> {
         };
         if defect == "nan" && s.step >= 2 {
             m.u[0] = f64::NAN;
+        }
+        if defect == "overlap" && s.step >= 2 && n >= 2 {
+            // Grains 0..=n/2 and n/2..n: the middle grain twice.
+            let mut first = m.slice(0, n / 2 + 1);
+            first.place(0, n as u32);
+            let mut second = m.slice(n / 2, n);
+            second.place((n / 2) as u32, n as u32);
+            publish(&link.samples, Topic::FluidSamples, first)?;
+            publish(&link.samples, Topic::FluidSamples, second)?;
+            continue;
         }
         publish(&link.samples, Topic::FluidSamples, m)?;
     }

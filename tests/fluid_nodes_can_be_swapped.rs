@@ -82,6 +82,16 @@ fn a_broken_node_fails_on_the_point_it_breaks() {
         "{out}"
     );
 
+    let (ok, out) = check(88, &format!("{} --defect overlap", b.display()));
+    assert!(!ok, "{out}");
+    let p = point(&out, "arrays of the right length");
+    assert!(
+        p.contains("FAIL") && p.contains("overlaps another part of the step"),
+        "{p}"
+    );
+    assert!(point(&out, "answers every step").contains("FAIL"), "{out}");
+    assert!(point(&out, "finite values").contains("PASS"), "{out}");
+
     let (ok, out) = check(53, &format!("{} --defect no-ack", b.display()));
     assert!(!ok, "{out}");
     assert!(point(&out, "answers every step").contains("FAIL"), "{out}");

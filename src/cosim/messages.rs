@@ -602,6 +602,8 @@ pub trait Parted: Sized {
     fn slice(&self, a: usize, b: usize) -> Self;
     /// Appends the grains of `next`, which follows this part in grain order.
     fn append(&mut self, next: Self);
+    /// Makes room for `grains` more grains in every array that holds one entry a grain.
+    fn reserve(&mut self, grains: usize);
 
     /// This message as a whole step (`first` 0, `total` its grains) cut into parts of at most
     /// `per` grains, in grain order; a message without grains is one empty part.
@@ -685,6 +687,28 @@ impl Parted for GrainStates {
         self.fluid_fz.extend(next.fluid_fz);
         self.contact_fz.extend(next.contact_fz);
     }
+    fn reserve(&mut self, grains: usize) {
+        let n = self.x.len();
+        if self.ids.len() == n {
+            self.ids.reserve(grains);
+        }
+        for v in [
+            &mut self.x,
+            &mut self.z,
+            &mut self.vx,
+            &mut self.vz,
+            &mut self.omega,
+            &mut self.diameter,
+            &mut self.density,
+            &mut self.fluid_fx,
+            &mut self.fluid_fz,
+            &mut self.contact_fz,
+        ] {
+            if v.len() == n {
+                v.reserve(grains);
+            }
+        }
+    }
 }
 
 impl Parted for FluidSampleSet {
@@ -720,6 +744,11 @@ impl Parted for FluidSampleSet {
         self.u.extend(next.u);
         self.w.extend(next.w);
         self.density.extend(next.density);
+    }
+    fn reserve(&mut self, grains: usize) {
+        for v in [&mut self.u, &mut self.w, &mut self.density] {
+            v.reserve(grains);
+        }
     }
 }
 
@@ -827,6 +856,7 @@ impl<M: Parted> Assembler<M> {
         let Some(mut whole) = parts.next() else {
             return Ok(None);
         };
+        whole.reserve(total as usize - whole.count());
         for next in parts {
             whole.append(next);
         }

@@ -595,7 +595,7 @@ fn a_recording_of_steps_in_parts_reads_back_as_whole_steps() {
         w.write_to_known_channel(&h, &data).unwrap();
     };
     for k in 0..3 {
-        let mut parts = grains(k, n).wire_parts();
+        let mut parts = grains(k, n).wire_parts(PART_GRAINS);
         assert_eq!(parts.len(), 3);
         parts.swap(0, 2);
         parts.push(parts[1].clone()); // a re-send

@@ -471,9 +471,7 @@ fn bench_dump_nodes(
 }
 
 fn bench_transport(grains: &[usize], rounds: usize, no_dump: bool) -> anyhow::Result<()> {
-    use dumpsim::cosim::messages::{
-        FluidSampleSet, GrainStates, Parted, CONTRACT_VERSION, PART_GRAINS,
-    };
+    use dumpsim::cosim::messages::{FluidSampleSet, GrainStates, Parted, CONTRACT_VERSION};
     use dumpsim::cosim::wire::WireMessage;
     use dumpsim::transport::{publish_parts, DemLink, FluidLink, TransportConfig};
     use std::time::Duration;
@@ -485,6 +483,7 @@ fn bench_transport(grains: &[usize], rounds: usize, no_dump: bool) -> anyhow::Re
         cfg.domain, cfg.discovery
     );
     let mut dem = DemLink::new(cfg.clone())?;
+    let per = cfg.part_grains();
     let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     let stop2 = stop.clone();
     let cfg2 = cfg.clone();
@@ -506,7 +505,7 @@ fn bench_transport(grains: &[usize], rounds: usize, no_dump: bool) -> anyhow::Re
                     w: vec![0.0; n],
                     density: vec![998.2; n],
                 };
-                publish_parts(&fl.samples, Topic::FluidSamples, m.parts(PART_GRAINS))?;
+                publish_parts(&fl.samples, Topic::FluidSamples, m.parts(per))?;
             }
         }
         Ok(())
@@ -537,7 +536,7 @@ fn bench_transport(grains: &[usize], rounds: usize, no_dump: bool) -> anyhow::Re
         let udp = UdpCounters::now();
         for r in 0..rounds + warm {
             step += 1;
-            let parts = mk(step).wire_parts();
+            let parts = mk(step).wire_parts(per);
             let t = Instant::now();
             publish_parts(&dem.states, Topic::GrainStates, parts)?;
             let deadline = t + Duration::from_secs(if r < warm { 10 } else { 5 });
@@ -550,7 +549,7 @@ fn bench_transport(grains: &[usize], rounds: usize, no_dump: bool) -> anyhow::Re
                     }
                     None if r < warm => {
                         // Discovery may still be under way: send again.
-                        publish_parts(&dem.states, Topic::GrainStates, mk(step).wire_parts())?;
+                        publish_parts(&dem.states, Topic::GrainStates, mk(step).wire_parts(per))?;
                         continue;
                     }
                     None => anyhow::bail!(
@@ -568,7 +567,7 @@ fn bench_transport(grains: &[usize], rounds: usize, no_dump: bool) -> anyhow::Re
         let med = rtt[rtt.len() / 2];
         let p99 = rtt[((rtt.len() as f64 * 0.99) as usize).min(rtt.len() - 1)];
         // As they travel after step 0: in parts, ids, diameters and densities empty.
-        let wire = mk(1).wire_parts();
+        let wire = mk(1).wire_parts(per);
         let bytes: usize = wire.iter().map(|p| p.to_cdr().len()).sum();
         println!("  {n:>7} grains ({:.2} MB of grain states in {} parts): round trip median {:.3} ms, p99 {:.3} ms over {rounds} rounds ({})", bytes as f64 / 1e6, wire.len(), med * 1e3, p99 * 1e3, udp_since(udp));
     }

@@ -15,7 +15,8 @@
 //! sends unfragmented (it fragments a payload above the interface MTU less 128 bytes of headers),
 //! and a lost part is repaired alone instead of the whole step (the version-2 grain states of
 //! 100,000 grains were one 6.4 MB sample in about 100 datagrams). Over a 1,500-byte MTU path
-//! RustDDS fragments every part, but a loss still costs one part, not the step. A whole step in one
+//! RustDDS fragments every part, and there parts measured worse than whole steps, so the nodes part
+//! only with loopback discovery ([`crate::transport::TransportConfig::parted`]). A whole step in one
 //! message (`first` 0, all `total` grains) is a valid part, so a producer may also send it whole.
 //! Recordings of versions 1 and 2 are decoded by their leading `version` ([`decode_grain_states`],
 //! [`decode_fluid_samples`]): they are whole steps.
@@ -425,10 +426,10 @@ impl GrainStates {
         }
     }
 
-    /// The message as it travels (contract version 3): parts of at most [`PART_GRAINS`] grains,
-    /// with the statics only at step 0.
-    pub fn wire_parts(&self) -> Vec<GrainStates> {
-        let mut parts = self.parts(PART_GRAINS);
+    /// The message as it travels (contract version 3): parts of at most `per` grains (e.g.
+    /// [`PART_GRAINS`]; `usize::MAX`: whole), with the statics only at step 0.
+    pub fn wire_parts(&self, per: usize) -> Vec<GrainStates> {
+        let mut parts = self.parts(per);
         if self.step != 0 {
             for p in &mut parts {
                 p.ids = vec![];
@@ -1116,7 +1117,7 @@ mod tests {
     #[test]
     fn parts_of_a_step_in_any_order_and_repeated_assemble_to_the_whole_step() {
         let whole = states(7, 2000);
-        let parts = whole.wire_parts();
+        let parts = whole.wire_parts(PART_GRAINS);
         assert_eq!(
             parts
                 .iter()
@@ -1138,7 +1139,7 @@ mod tests {
         let zero = states(0, 1801);
         let mut a = Assembler::new();
         let mut out = None;
-        for p in zero.wire_parts().into_iter().rev() {
+        for p in zero.wire_parts(PART_GRAINS).into_iter().rev() {
             assert!(p.carries_statics());
             out = a.push(p).unwrap();
         }
@@ -1146,7 +1147,7 @@ mod tests {
         // A step that fits one part is handed out at once; so is a step without grains.
         let small = states(3, 5);
         assert_eq!(Assembler::new().push(small.clone()), Ok(Some(small)));
-        let empty = states(4, 0).wire_parts();
+        let empty = states(4, 0).wire_parts(PART_GRAINS);
         assert_eq!(empty.len(), 1);
         assert_eq!(
             Assembler::new().push(empty[0].clone()),
@@ -1176,7 +1177,7 @@ mod tests {
 
     #[test]
     fn parts_that_do_not_fit_their_step_disagree_or_overlap_are_refused() {
-        let parts = states(5, 1000).wire_parts();
+        let parts = states(5, 1000).wire_parts(PART_GRAINS);
         let mut beyond = parts[1].clone();
         beyond.first = 901;
         assert_eq!(
@@ -1233,7 +1234,7 @@ mod tests {
         // RustDDS sends a payload unfragmented when it fits the interface MTU less the IPv4, UDP
         // and RTPS headers (48), a heartbeat (32) and the DATA submessage (48): on loopback
         // (MTU 65,536) 65,408 bytes.
-        let parts = states(5, 100_000).wire_parts();
+        let parts = states(5, 100_000).wire_parts(PART_GRAINS);
         assert_eq!(parts.len(), 100_000usize.div_ceil(PART_GRAINS));
         let largest = parts.iter().map(|p| p.to_cdr().len()).max().unwrap();
         assert!(largest <= 65_536 - 48 - 32 - 48, "{largest} bytes");

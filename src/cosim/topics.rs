@@ -137,25 +137,27 @@ impl Topic {
         matches!(self, Topic::GrainStates | Topic::FluidSamples)
     }
 
-    /// The keep-last history depth of the topic's writers and readers. The parted topics keep
-    /// [`PARTED_DEPTH`] samples: a reliable writer waits once that many are unacknowledged, so a
-    /// step's parts go out without waiting up to `PARTED_DEPTH / 2` parts (230,400 grains), a
-    /// step and its repeat in flight. `/clock` keeps 1 (best effort), the others 32.
-    pub fn history_depth(self) -> usize {
+    /// The keep-last history depth of the topic's writers and readers, when the steps travel in
+    /// parts (`parted`, loopback discovery) or whole. The parted topics then keep [`PARTED_DEPTH`]
+    /// samples: a reliable writer waits once that many are unacknowledged, so a step's parts go
+    /// out without waiting up to `PARTED_DEPTH / 2` parts (230,400 grains), a step and its repeat
+    /// in flight. `/clock` keeps 1 (best effort), the others 32.
+    pub fn history_depth(self, parted: bool) -> usize {
         match self {
             Topic::Clock => 1,
-            t if t.is_parted() => PARTED_DEPTH,
+            t if parted && t.is_parted() => PARTED_DEPTH,
             _ => 32,
         }
     }
 
-    /// The liveliness lease the topic's writers offer, when not automatic with an infinite lease.
-    /// The parted topics offer manual-by-topic liveliness with [`PARTED_LEASE_MS`]: RustDDS's
-    /// reliable writer sends its periodic heartbeat every lease / 3 (10 ms) instead of every 1 s,
-    /// so a lost part is noticed and repaired within about 10 ms; each part written asserts the
-    /// liveliness, and between steps it may lapse (nothing in the contract depends on it).
-    pub fn liveliness_lease_ms(self) -> Option<u64> {
-        self.is_parted().then_some(PARTED_LEASE_MS)
+    /// The liveliness lease the topic's writers offer, when not automatic with an infinite lease:
+    /// with the steps in parts, the parted topics offer manual-by-topic liveliness with
+    /// [`PARTED_LEASE_MS`]. RustDDS's reliable writer then sends its periodic heartbeat every
+    /// lease / 3 (10 ms) instead of every 1 s, so a lost part is noticed and repaired within about
+    /// 10 ms; each part written asserts the liveliness, and between steps it may lapse (nothing in
+    /// the contract depends on it).
+    pub fn liveliness_lease_ms(self, parted: bool) -> Option<u64> {
+        (parted && self.is_parted()).then_some(PARTED_LEASE_MS)
     }
 
     /// Whether this topic is decimated (carries a step and may be thinned).

@@ -35,7 +35,11 @@ pub(super) fn exchange_step(
             publish(&link.finish, Topic::Finish, fin)?;
             return Err(NodeError::Interrupted(states.step));
         }
-        publish_parts(&link.states, Topic::GrainStates, states.wire_parts())?;
+        publish_parts(
+            &link.states,
+            Topic::GrainStates,
+            states.wire_parts(cfg.part_grains()),
+        )?;
         let until = Instant::now() + Duration::from_millis(250);
         while let Some(got) = link.samples.take_until(until) {
             let m = match got {

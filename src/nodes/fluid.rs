@@ -4,7 +4,7 @@
 use super::{silent, FluidNodeOutcome, NodeError};
 use crate::cosim::driver::{fluid_digest, CoupledError};
 use crate::cosim::fluid_side::FluidSide;
-use crate::cosim::messages::{FinishReason, FluidSampleSet, GrainStates, Parted, PART_GRAINS};
+use crate::cosim::messages::{FinishReason, FluidSampleSet, GrainStates, Parted};
 use crate::cosim::protocol::{FluidEndpoint, Outcome, ProtocolError, Role};
 use crate::cosim::topics::Topic;
 use crate::scenario::Scenario;
@@ -93,7 +93,11 @@ pub fn run_fluid_node(
         match outcome {
             Outcome::Duplicate(k) => {
                 if let Some(a) = answered.as_ref().filter(|a| a.step == k) {
-                    publish_parts(&link.samples, Topic::FluidSamples, a.parts(PART_GRAINS))?;
+                    publish_parts(
+                        &link.samples,
+                        Topic::FluidSamples,
+                        a.parts(config.part_grains()),
+                    )?;
                 }
             }
             Outcome::Run(cmds) => {
@@ -101,7 +105,11 @@ pub fn run_fluid_node(
                 for c in cmds {
                     let published = fluid.execute(c, &states).map_err(CoupledError::from)?;
                     if let Some(m) = published {
-                        publish_parts(&link.samples, Topic::FluidSamples, m.parts(PART_GRAINS))?;
+                        publish_parts(
+                            &link.samples,
+                            Topic::FluidSamples,
+                            m.parts(config.part_grains()),
+                        )?;
                         answer_s += t.elapsed().as_secs_f64();
                         answered = Some(m);
                         observe(&states, &fluid);

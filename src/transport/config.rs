@@ -97,6 +97,26 @@ impl TransportConfig {
         })
     }
 
+    /// Whether a step's grain states and fluid samples travel in parts of
+    /// [`crate::cosim::messages::PART_GRAINS`] grains with the writers' 10 ms heartbeat (contract
+    /// version 3): on loopback discovery, where every datagram goes over 127.0.0.1 (MTU 65,536)
+    /// and a part is one unfragmented datagram. With a wider range a step goes whole, keep-last 32,
+    /// RustDDS's own heartbeat: over a 1,500-byte MTU RustDDS fragments every part anyway, and
+    /// parts measured worse there than whole steps (README, "The nodes").
+    pub fn parted(&self) -> bool {
+        self.discovery == Discovery::Localhost
+    }
+
+    /// The most grains in one grain-states or samples message ([`Self::parted`]): a part, or the
+    /// whole step.
+    pub fn part_grains(&self) -> usize {
+        if self.parted() {
+            crate::cosim::messages::PART_GRAINS
+        } else {
+            usize::MAX
+        }
+    }
+
     /// Applies the `--keystore` / `--enclave` flags: a keystore given turns security on (enforced);
     /// an enclave alone renames the enclave of security set by the environment
     /// ([`super::Security::resolve`]).

@@ -13,24 +13,25 @@ use serde::{Deserialize, Serialize};
 use std::net::{IpAddr, Ipv4Addr};
 use std::time::{Duration, Instant};
 
-/// Reliable, volatile, keep-last [`Topic::history_depth`].
-fn qos(topic: Topic) -> QosProfile {
+/// Reliable, volatile, keep-last [`Topic::history_depth`] (`parted`:
+/// [`TransportConfig::parted`]).
+fn qos(topic: Topic, parted: bool) -> QosProfile {
     QosProfile::publisher_default()
         .reliability_reliable(WhenFull::Wait(Duration::from_secs(2)))
         .durability(Durability::Volatile)
         .history(History::KeepLast {
-            depth: topic.history_depth(),
+            depth: topic.history_depth(parted),
         })
 }
 
 /// A writer's QoS: [`qos`], with the liveliness lease of [`Topic::liveliness_lease_ms`] (the
-/// parted topics: a 10 ms heartbeat, so a lost part is repaired at once).
-fn writer_qos(topic: Topic) -> QosProfile {
-    match topic.liveliness_lease_ms() {
-        Some(ms) => qos(topic)
+/// parted topics in parts: a 10 ms heartbeat, so a lost part is repaired within milliseconds).
+fn writer_qos(topic: Topic, parted: bool) -> QosProfile {
+    match topic.liveliness_lease_ms(parted) {
+        Some(ms) => qos(topic, parted)
             .liveliness(ros2_client::qos::Liveliness::ManualByTopic)
             .liveliness_lease(Some(Duration::from_millis(ms))),
-        None => qos(topic),
+        None => qos(topic, parted),
     }
 }
 
@@ -87,7 +88,7 @@ impl Endpoint {
             .create_topic(
                 &n,
                 MessageTypeName::new("dumpsim_msgs", topic.type_short_name()),
-                &qos(topic),
+                &qos(topic, self.config.parted()),
             )
             .map_err(setup)
     }
@@ -99,7 +100,7 @@ impl Endpoint {
     ) -> Result<Publisher<M>, TransportError> {
         let t = self.topic(topic)?;
         self.node
-            .create_publisher(&t, Some(writer_qos(topic)))
+            .create_publisher(&t, Some(writer_qos(topic, self.config.parted())))
             .map_err(setup)
     }
 
@@ -125,7 +126,7 @@ impl Endpoint {
     ) -> Result<Subscription<M>, TransportError> {
         let t = self.topic(topic)?;
         self.node
-            .create_subscription(&t, Some(qos(topic)))
+            .create_subscription(&t, Some(qos(topic, self.config.parted())))
             .map_err(setup)
     }
 }

@@ -11,11 +11,12 @@
 //!   No spinner runs, so ros2-client's own `/clock` reader (typed `builtin_interfaces/Time`) is never
 //!   created and the type clash noted in PITFALLS.md does not arise.
 //! * QoS: reliable, volatile, keep-last 32 on both writers and readers (a reader's default is
-//!   best-effort depth 1, which would lose samples under load); keep-last 512 on the grain states
-//!   and fluid samples, which travel in parts of at most 900 grains (contract version 3), and on
-//!   their writers manual-by-topic liveliness with a 30 ms lease, which makes RustDDS heartbeat
-//!   every 10 ms instead of every second, so that a lost part is repaired within milliseconds
-//!   ([`crate::cosim::topics::Topic::history_depth`]). [`StepInbox`] puts each step back together.
+//!   best-effort depth 1, which would lose samples under load). With loopback discovery the grain
+//!   states and fluid samples travel in parts of at most 900 grains (contract version 3), with
+//!   keep-last 512 and, on their writers, manual-by-topic liveliness with a 30 ms lease, which makes
+//!   RustDDS heartbeat every 10 ms instead of every second, so that a lost part is repaired within
+//!   milliseconds ([`crate::cosim::topics::Topic::history_depth`]); with a wider range they go whole
+//!   ([`TransportConfig::parted`]). [`StepInbox`] puts each step back together.
 //! * Matching is not delivery: the DEM re-sends the grain states of a step until the samples of that
 //!   step arrive, and the fluid answers a repeated step with the samples it already computed; the
 //!   protocol ignores the duplicates, so nothing is applied twice.

@@ -421,6 +421,7 @@ fn a_topic_selection_records_only_those_topics() {
         "/dumpsim",
         Decimation::default(),
         &kinds,
+        true,
     )
     .unwrap();
     for m in every_type() {
@@ -626,4 +627,47 @@ fn a_recording_of_steps_in_parts_reads_back_as_whole_steps() {
             Recorded::FluidSamples(samples(k, n))
         );
     }
+}
+
+#[test]
+fn a_recording_of_a_run_with_whole_steps_states_their_qos() {
+    // A run over a wider discovery range sends each step whole (keep-last 32, automatic
+    // liveliness); its recording says so, in the channels and in the bag information (both
+    // outside the compressed chunks, so the lease's name would show in the bytes).
+    let s = Scenario::default();
+    let record = |parted: bool| {
+        let mut rec = McapRecorder::new_selected(
+            Cursor::new(Vec::new()),
+            "wide.mcap",
+            &s,
+            "/dumpsim",
+            Decimation::default(),
+            &Topic::ALL,
+            parted,
+        )
+        .unwrap();
+        rec.record(&Recorded::GrainStates(grains(0, 3)), 1, 1)
+            .unwrap();
+        rec.finish().unwrap().1.into_inner()
+    };
+    let (whole, parted) = (record(false), record(true));
+    let summary = mcap::Summary::read(&whole).unwrap().unwrap();
+    let ch = summary
+        .channels
+        .values()
+        .find(|c| c.topic == "/dumpsim/grain_states")
+        .unwrap();
+    let qos = &ch.metadata["offered_qos_profiles"];
+    assert!(
+        qos.contains("depth: 32") && qos.contains("liveliness: automatic"),
+        "{qos}"
+    );
+    let mentions = |b: &[u8]| {
+        String::from_utf8_lossy(b)
+            .matches("manual_by_topic")
+            .count()
+    };
+    assert_eq!(mentions(&whole), 0);
+    // Channel records (summary) and bag information, grain states and fluid samples each.
+    assert!(mentions(&parted) >= 4, "{}", mentions(&parted));
 }

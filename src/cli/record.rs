@@ -74,8 +74,9 @@ impl InProcessRecorder {
         let rec = match path {
             Some(p) => {
                 prepare(p)?;
+                // In process: recorded as a default (loopback) node run offers its topics.
                 Some(McapRecorder::create_selected(
-                    p, s, "/dumpsim", decimation, &kinds,
+                    p, s, "/dumpsim", decimation, &kinds, true,
                 )?)
             }
             None => None,

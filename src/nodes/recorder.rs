@@ -39,6 +39,7 @@ pub fn run_recorder_node(
         &config.namespace,
         opts.decimation,
         &opts.topics,
+        config.parted(),
     )?;
     let mut link = crate::transport::RecorderLink::new(config.clone())?;
     let hello = Hello::of(Role::Recorder, s, 0);

@@ -113,19 +113,18 @@ impl Recorded {
     }
 }
 
-/// The QoS a topic is offered with on loopback discovery (the default; with a wider range the
-/// grain states and samples go whole, keep-last 32, automatic liveliness), as the
-/// `offered_qos_profiles` YAML of rosbag2 (version 9:
+/// The QoS a topic is offered with, steps in parts (`parted`: loopback discovery, the default) or
+/// whole (a wider range: keep-last 32, automatic liveliness), as the `offered_qos_profiles` YAML of
+/// rosbag2 (version 9:
 /// enums as lower-case strings; durations as sec/nsec, "infinite" as rmw's maximum).
-pub fn offered_qos_yaml(topic: Topic) -> String {
+pub fn offered_qos_yaml(topic: Topic, parted: bool) -> String {
     let reliability = match topic {
         Topic::Clock => "best_effort",
         _ => "reliable",
     };
-    // As a run on the default, loopback discovery offers them (steps in parts).
-    let depth = topic.history_depth(true);
+    let depth = topic.history_depth(parted);
     let inf = "\n    sec: 9223372036\n    nsec: 854775807";
-    let (liveliness, lease) = match topic.liveliness_lease_ms(true) {
+    let (liveliness, lease) = match topic.liveliness_lease_ms(parted) {
         Some(ms) => (
             "manual_by_topic",
             format!(

@@ -140,6 +140,8 @@ pub struct McapRecorder<W: Write + Seek> {
     /// The grain ids, diameters and densities last seen, and whether a message written holds them.
     statics: Option<GrainStatics>,
     statics_written: bool,
+    /// The run's steps travel in parts (the offered QoS of the parted topics).
+    parted: bool,
 }
 
 impl McapRecorder<std::fs::File> {
@@ -151,16 +153,18 @@ impl McapRecorder<std::fs::File> {
         namespace: &str,
         decimation: Decimation,
     ) -> Result<Self, RecordError> {
-        Self::create_selected(path, scenario, namespace, decimation, &Topic::ALL)
+        Self::create_selected(path, scenario, namespace, decimation, &Topic::ALL, true)
     }
 
-    /// Same, recording only the topics of `kinds`.
+    /// Same, recording only the topics of `kinds`; `parted`: the run's steps travel in parts
+    /// (loopback discovery), which the channels' offered QoS states.
     pub fn create_selected(
         path: &Path,
         scenario: &Scenario,
         namespace: &str,
         decimation: Decimation,
         kinds: &[Topic],
+        parted: bool,
     ) -> Result<Self, RecordError> {
         let f = std::fs::File::create(path).map_err(|e| RecordError::Create {
             path: path.to_path_buf(),
@@ -173,6 +177,7 @@ impl McapRecorder<std::fs::File> {
             namespace,
             decimation,
             kinds,
+            parted,
         )
     }
 }
@@ -186,10 +191,11 @@ impl<W: Write + Seek> McapRecorder<W> {
         namespace: &str,
         decimation: Decimation,
     ) -> Result<Self, RecordError> {
-        Self::new_selected(w, label, scenario, namespace, decimation, &Topic::ALL)
+        Self::new_selected(w, label, scenario, namespace, decimation, &Topic::ALL, true)
     }
 
-    /// Same, recording only the topics of `kinds` (the others get no channel and are ignored).
+    /// Same, recording only the topics of `kinds` (the others get no channel and are ignored);
+    /// `parted` as for [`McapRecorder::create_selected`].
     pub fn new_selected(
         w: W,
         label: &str,
@@ -197,6 +203,7 @@ impl<W: Write + Seek> McapRecorder<W> {
         namespace: &str,
         decimation: Decimation,
         kinds: &[Topic],
+        parted: bool,
     ) -> Result<Self, RecordError> {
         let err = |e: mcap::McapError| write_error(label, e);
         let opts = mcap::WriteOptions::new()
@@ -213,7 +220,10 @@ impl<W: Write + Seek> McapRecorder<W> {
                 .add_schema(kind.type_name(), "ros2msg", kind.schema_text().as_bytes())
                 .map_err(err)?;
             let mut meta = BTreeMap::new();
-            meta.insert("offered_qos_profiles".to_string(), offered_qos_yaml(kind));
+            meta.insert(
+                "offered_qos_profiles".to_string(),
+                offered_qos_yaml(kind, parted),
+            );
             let channel = writer
                 .add_channel(schema, &kind.topic(namespace), "cdr", &meta)
                 .map_err(err)?;
@@ -276,6 +286,7 @@ impl<W: Write + Seek> McapRecorder<W> {
             scenario_name: scenario.name.clone(),
             statics: None,
             statics_written: false,
+            parted,
         })
     }
 
@@ -470,7 +481,7 @@ impl<W: Write + Seek> McapRecorder<W> {
                 kind.topic(&self.namespace),
                 kind.type_name()
             ));
-            for line in offered_qos_yaml(kind).lines() {
+            for line in offered_qos_yaml(kind, self.parted).lines() {
                 y.push_str("        ");
                 y.push_str(line);
                 y.push('\n');

@@ -103,11 +103,13 @@ fn a_run_records_by_default_into_recordings() {
     assert_eq!(fields.len() as u64, intervals / 20 + 1);
 }
 
-#[test]
-fn the_recorder_node_records_the_multi_process_run_as_the_in_process_run() {
-    let d = dir("dds");
+/// Records scenario `text` in process and as node processes with the recorder node (domain
+/// `domain`), and checks that the two recordings hold the same grain states, samples, fields and
+/// final message.
+fn recorder_node_records_what_the_in_process_run_records(name: &str, text: &str, domain: u32) {
+    let d = dir(name);
     let f = d.join("s.toml");
-    std::fs::write(&f, SMALL).unwrap();
+    std::fs::write(&f, text).unwrap();
     let exe = env!("CARGO_BIN_EXE_dumpsim");
     let inproc = d.join("inproc.mcap");
     let out = Command::new(exe)
@@ -132,7 +134,7 @@ fn the_recorder_node_records_the_multi_process_run_as_the_in_process_run() {
     );
     let dds = d.join("dds.mcap");
     let out = in_namespace(&format!(
-        "export ROS_DOMAIN_ID=46; {exe} run --quiet --no-snapshots --scenario {} --out {} --record {}",
+        "export ROS_DOMAIN_ID={domain}; {exe} run --quiet --no-snapshots --scenario {} --out {} --record {}",
         f.display(),
         d.join("o2").display(),
         dds.display()
@@ -172,6 +174,19 @@ fn the_recorder_node_records_the_multi_process_run_as_the_in_process_run() {
             .unwrap();
     assert_eq!(rec["missed_steps"], 0);
     assert!(String::from_utf8_lossy(&out.stdout).contains("recording written to"));
+}
+
+#[test]
+fn the_recorder_node_records_the_multi_process_run_as_the_in_process_run() {
+    recorder_node_records_what_the_in_process_run_records("dds", SMALL, 46);
+}
+
+#[test]
+fn the_recorder_node_puts_steps_sent_in_parts_back_together() {
+    // 1,000 grains: every step's grain states and samples travel in two parts (contract version 3).
+    const { assert!(1000 > dumpsim::cosim::messages::PART_GRAINS) };
+    let text = "name = \"rec-parts\"\n[barge]\ninner_width = 0.2\n[grains]\ncount = 1000\n[run]\nend_time = 0.03\n";
+    recorder_node_records_what_the_in_process_run_records("parts", text, 89);
 }
 
 #[test]

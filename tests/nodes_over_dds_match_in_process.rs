@@ -276,6 +276,31 @@ fn bench_dump_as_nodes_reports_the_run_and_splits_its_wall_time() {
             .unwrap_or(-1.0)
     };
     assert!(seconds("DEM ") > 0.0 && seconds("fluid ") > 0.0, "{split}");
+    // The split partitions the wall time: the DEM node's own accounts (advancing, waiting for the
+    // samples) fit inside the run's wall time, and no part is negative.
+    let wall: f64 = text_out
+        .split(" s wall")
+        .next()
+        .and_then(|h| h.rsplit(' ').next())
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("no wall time in {text_out}"));
+    let accounts = text_out
+        .lines()
+        .find(|l| l.trim_start().starts_with("node accounts:"))
+        .unwrap_or_else(|| panic!("no node accounts in {text_out}"));
+    let after = |key: &str| -> f64 {
+        accounts
+            .split(key)
+            .nth(1)
+            .and_then(|r| r.split_whitespace().next())
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(f64::NAN)
+    };
+    let (advancing, waiting) = (after("DEM advancing "), after("waiting for samples "));
+    assert!(advancing + waiting <= wall + 0.01, "{accounts} in {wall} s");
+    for p in ["DEM ", "fluid ", "exchange ", "other "] {
+        assert!(seconds(p) >= 0.0, "{split}");
+    }
 }
 
 #[test]

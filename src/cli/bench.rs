@@ -441,12 +441,15 @@ fn bench_dump_nodes(
         let fluid: dumpsim::nodes::FluidNodeOutcome = node_report(&out, "fluid.json")?;
         let (dem_s, wait_s, fluid_s, answer_s) =
             (dem.compute_s, dem.wait_s, fluid.compute_s, fluid.answer_s);
-        // The DEM waits while the fluid answers (serial exchange); the rest of its wait is the
-        // exchange. The fluid's work after publishing (fields) overlaps the DEM's next interval.
-        // On one shared CPU (the launcher pins loads of one chunk) the fluid's clock also runs while
-        // the DEM, woken by the samples, holds the CPU: the difference can come out negative.
-        let exchange = (wait_s - answer_s).max(0.0);
-        let other = wall - dem_s - fluid_s - exchange;
+        // The split partitions the DEM node's wall time: advancing, waiting for the samples (the
+        // fluid answering, then the exchange: the rest of the wait), and the rest (fill, start-up,
+        // discovery). The fluid's work after publishing its samples (the fields) overlaps the
+        // DEM's next interval and is shown apart. On one shared CPU the fluid's clock can also run
+        // while the DEM holds the CPU, so its answering is capped at the DEM's wait.
+        let fluid_answer = answer_s.min(wait_s);
+        let exchange = wait_s - fluid_answer;
+        let other = (wall - dem_s - wait_s).max(0.0);
+        let overlapped = (fluid_s - answer_s).max(0.0);
         let (simulated, grains, steps) = (dem.dump.simulated_time, dem.dump.grains, dem.intervals);
         let pct = |x: f64| 100.0 * x / wall;
         println!(
@@ -457,9 +460,9 @@ fn bench_dump_nodes(
             "  node accounts: DEM advancing {dem_s:.2} s, waiting for samples {wait_s:.2} s; fluid from grain states to samples {answer_s:.2} s, computing {fluid_s:.2} s"
         );
         println!(
-            "  split: DEM {dem_s:.2} s ({:.1} %), fluid {fluid_s:.2} s ({:.1} %), exchange {exchange:.2} s ({:.1} %, {:.2} ms a step), other {other:.2} s ({:.1} %: fill, start-up, discovery)",
+            "  split: DEM {dem_s:.2} s ({:.1} %), fluid {fluid_answer:.2} s ({:.1} %), exchange {exchange:.2} s ({:.1} %, {:.2} ms a step), other {other:.2} s ({:.1} %: fill, start-up, discovery); the fluid's work after its answers (fields) {overlapped:.2} s, overlapping the DEM",
             pct(dem_s),
-            pct(fluid_s),
+            pct(fluid_answer),
             pct(exchange),
             1e3 * exchange / (steps + 1) as f64,
             pct(other)

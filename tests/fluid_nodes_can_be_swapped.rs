@@ -189,11 +189,7 @@ fn the_python_example_node_passes_and_runs_the_dump() {
     // A load sent in two parts a step (1,000 grains, contract version 3), answered part by part.
     let d = dir("python-parts");
     let f = d.join("parts.toml");
-    std::fs::write(
-        &f,
-        "name = \"parts\"\n[barge]\ninner_width = 0.2\n[grains]\ncount = 1000\n",
-    )
-    .unwrap();
+    std::fs::write(&f, common::two_part_load("parts", None)).unwrap();
     let (ok, out) = in_namespace(
         87,
         &format!(

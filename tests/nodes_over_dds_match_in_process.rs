@@ -73,10 +73,9 @@ fn multi_process_run_ends_bit_identical_to_the_in_process_run() {
 
 #[test]
 fn a_load_sent_in_several_parts_ends_bit_identical_to_the_in_process_run() {
-    // 1,000 grains: the grain states and the samples of every step travel in two parts (900 and
-    // 100 grains, contract version 3), the statics of step 0 in both.
-    const { assert!(1000 > dumpsim::cosim::messages::PART_GRAINS) };
-    let text = "name = \"dds-parts\"\n[barge]\ninner_width = 0.2\n[grains]\ncount = 1000\n[run]\nend_time = 0.02\n";
+    // The grain states and the samples of every step in two parts (900 and 100 grains), the
+    // statics of step 0 in both.
+    let text = &common::two_part_load("dds-parts", Some(0.02));
     nodes_end_where_the_in_process_run_ends("parts", text, 86);
 }
 

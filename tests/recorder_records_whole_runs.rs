@@ -183,9 +183,7 @@ fn the_recorder_node_records_the_multi_process_run_as_the_in_process_run() {
 
 #[test]
 fn the_recorder_node_puts_steps_sent_in_parts_back_together() {
-    // 1,000 grains: every step's grain states and samples travel in two parts (contract version 3).
-    const { assert!(1000 > dumpsim::cosim::messages::PART_GRAINS) };
-    let text = "name = \"rec-parts\"\n[barge]\ninner_width = 0.2\n[grains]\ncount = 1000\n[run]\nend_time = 0.03\n";
+    let text = &common::two_part_load("rec-parts", Some(0.03));
     recorder_node_records_what_the_in_process_run_records("parts", text, 89);
 }
 

@@ -500,7 +500,7 @@ fn stored_grain_states(bytes: &[u8]) -> Vec<GrainStates> {
 fn grain_ids_diameters_and_densities_are_stored_once_and_read_back_in_every_message() {
     // As the DEM node sends them (contract version 2): whole at step 0, without statics later.
     let sent: Vec<GrainStates> = (0..=6)
-        .map(|k| grains(k, 4).for_the_wire().into_owned())
+        .map(|k| grains(k, 4).wire_parts(usize::MAX).remove(0))
         .collect();
     assert!(sent[0].carries_statics() && sent[1..].iter().all(|g| g.ids.is_empty()));
     let msgs: Vec<Recorded> = sent.iter().cloned().map(Recorded::GrainStates).collect();

@@ -417,15 +417,6 @@ impl GrainStates {
         !self.ids.is_empty() || self.x.is_empty()
     }
 
-    /// The message as it travels: the statics only at step 0.
-    pub fn for_the_wire(&self) -> std::borrow::Cow<'_, GrainStates> {
-        if self.step == 0 || !self.carries_statics() {
-            std::borrow::Cow::Borrowed(self)
-        } else {
-            std::borrow::Cow::Owned(self.without_statics())
-        }
-    }
-
     /// The message as it travels (contract version 3): parts of at most `per` grains (e.g.
     /// [`PART_GRAINS`]; `usize::MAX`: whole), with the statics only at step 0.
     pub fn wire_parts(&self, per: usize) -> Vec<GrainStates> {
@@ -919,7 +910,7 @@ pub fn decode_fluid_samples(bytes: &[u8]) -> Result<FluidSampleSet, WireError> {
 }
 
 /// The layouts of contract versions 1 and 2, for reading old recordings.
-pub mod legacy {
+mod legacy {
     use super::super::wire::wire_message;
     use crate::math::Real;
 
@@ -1035,9 +1026,9 @@ mod tests {
     #[test]
     fn statics_travel_at_step_zero_only_and_completion_restores_the_message() {
         let first = states(0, 3);
-        assert_eq!(*first.for_the_wire(), first);
+        assert_eq!(first.wire_parts(usize::MAX), vec![first.clone()]);
         let later = states(7, 3);
-        let wire = later.for_the_wire().into_owned();
+        let wire = later.wire_parts(usize::MAX).remove(0);
         assert!(wire.ids.is_empty() && wire.diameter.is_empty() && wire.density.is_empty());
         assert_eq!(
             (wire.len(), wire.x, wire.contact_fz.clone()),
@@ -1045,13 +1036,13 @@ mod tests {
         );
         // Both forms are valid messages of the contract.
         assert_eq!(first.validate(), Ok(()));
-        assert_eq!(later.for_the_wire().validate(), Ok(()));
+        assert_eq!(later.wire_parts(usize::MAX)[0].validate(), Ok(()));
         // A consumer keeps the statics of step 0 and makes the later messages whole.
         let mut kept = None;
         let mut m0 = first.clone();
         m0.complete(&mut kept).unwrap();
         assert_eq!(m0, first);
-        let mut m7 = later.for_the_wire().into_owned();
+        let mut m7 = later.wire_parts(usize::MAX).remove(0);
         m7.complete(&mut kept).unwrap();
         assert_eq!(m7, later);
     }

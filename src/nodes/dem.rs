@@ -12,6 +12,12 @@ use crate::scenario::Scenario;
 use crate::transport::{publish, publish_parts, DemLink, Greet, Hello, TransportConfig};
 use std::time::{Duration, Instant};
 
+/// Logs samples of step `step` refused while the DEM waits for step `expected`, and tells `watch`.
+fn refuse(watch: &mut dyn PartnerWatch, expected: u64, step: u64, e: ProtocolError) {
+    tracing::warn!("refused fluid samples: {e}");
+    watch.samples(expected, step, &Err(e));
+}
+
 /// Publishes `states` (and the DEM hello) until the samples of its step arrive; returns them.
 pub(super) fn exchange_step(
     link: &mut DemLink,
@@ -44,13 +50,12 @@ pub(super) fn exchange_step(
         while let Some(got) = link.samples.take_until(until) {
             let m = match got {
                 Ok(m) => m,
-                Err((step, e)) => {
+                Err((step, source)) => {
                     let e = ProtocolError::Malformed {
                         what: "fluid samples",
-                        source: e,
+                        source,
                     };
-                    tracing::warn!("refused fluid samples: {e}");
-                    watch.samples(states.step, step, &Err(e));
+                    refuse(watch, states.step, step, e);
                     continue;
                 }
             };
@@ -74,8 +79,7 @@ pub(super) fn exchange_step(
                     return Ok((m, cmds));
                 }
                 Err(e @ (ProtocolError::Malformed { .. } | ProtocolError::OutOfOrder { .. })) => {
-                    tracing::warn!("refused fluid samples: {e}");
-                    watch.samples(states.step, m.step, &Err(e));
+                    refuse(watch, states.step, m.step, e)
                 }
                 Err(e) => return Err(e.into()),
             }

@@ -25,8 +25,8 @@ pub mod recover;
 pub mod write;
 
 use crate::cosim::messages::{
-    decode_fluid_samples, decode_grain_states, Finish, FluidField, FluidSampleSet, GrainStates,
-    Hello, RosClock,
+    decode_fluid_samples, decode_grain_states, Assembler, Finish, FluidField, FluidSampleSet,
+    GrainStates, Hello, MessageError, RosClock,
 };
 pub use crate::cosim::topics::{with_dependencies, Topic};
 use crate::cosim::wire::{WireError, WireMessage};
@@ -109,6 +109,26 @@ impl Recorded {
             Topic::FluidField => Recorded::FluidField(FluidField::from_cdr(bytes)?),
             Topic::Finish => Recorded::Finish(Finish::from_cdr(bytes)?),
             Topic::Clock => Recorded::Clock(RosClock::from_cdr(bytes)?),
+        })
+    }
+}
+
+/// Puts the grain states and fluid samples of a stream back into whole steps (contract version 3:
+/// a step may travel in parts); every other message passes through.
+#[derive(Debug, Default)]
+pub struct StepAssembler {
+    states: Assembler<GrainStates>,
+    samples: Assembler<FluidSampleSet>,
+}
+
+impl StepAssembler {
+    /// Takes one message: `Some` with the message, or the step it completes, `None` while a step
+    /// lacks parts (or for a repeated part).
+    pub fn push(&mut self, m: Recorded) -> Result<Option<Recorded>, MessageError> {
+        Ok(match m {
+            Recorded::GrainStates(g) => self.states.push(g)?.map(Recorded::GrainStates),
+            Recorded::FluidSamples(f) => self.samples.push(f)?.map(Recorded::FluidSamples),
+            other => Some(other),
         })
     }
 }

@@ -3,8 +3,7 @@
 //! (its writer was killed, or it was cut) yields every message up to the cut and then reports the
 //! truncation as a warning ([`RecordingReader::truncated`]), not as an error.
 
-use super::{Recorded, Topic};
-use crate::cosim::messages::{Assembler, FluidSampleSet, GrainStates};
+use super::{Recorded, StepAssembler, Topic};
 use crate::cosim::wire::WireError;
 use mcap::records::Record;
 use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
@@ -181,13 +180,7 @@ pub struct RecordingReader<R: Read> {
     /// Per grain-states channel, the ids, diameters and densities of its first message.
     statics: HashMap<u16, Option<crate::cosim::messages::GrainStatics>>,
     /// Per channel, the parts of the steps not yet complete (contract version 3) and their bytes.
-    parts: HashMap<u16, (Parts, usize)>,
-}
-
-/// The parts of a parted channel being put together.
-enum Parts {
-    States(Assembler<GrainStates>),
-    Samples(Assembler<FluidSampleSet>),
+    parts: HashMap<u16, (StepAssembler, usize)>,
 }
 
 impl RecordingReader<std::io::BufReader<std::fs::File>> {
@@ -394,23 +387,9 @@ impl<R: Read> RecordingReader<R> {
                 };
                 // Contract version 3: a step may come in parts; a message is handed out once
                 // its step is whole (and holds the bytes of all its parts).
-                let (parts, held) = self.parts.entry(header.channel_id).or_insert_with(|| {
-                    let p = match ch.kind {
-                        Topic::FluidSamples => Parts::Samples(Assembler::new()),
-                        _ => Parts::States(Assembler::new()),
-                    };
-                    (p, 0)
-                });
+                let (parts, held) = self.parts.entry(header.channel_id).or_default();
                 *held += data.len();
-                let whole = match (message, parts) {
-                    (Recorded::GrainStates(g), Parts::States(a)) => {
-                        a.push(g).map_err(grains)?.map(Recorded::GrainStates)
-                    }
-                    (Recorded::FluidSamples(m), Parts::Samples(a)) => {
-                        a.push(m).map_err(grains)?.map(Recorded::FluidSamples)
-                    }
-                    (other, _) => Some(other),
-                };
+                let whole = parts.push(message).map_err(grains)?;
                 let Some(mut message) = whole else {
                     return Ok(None);
                 };

@@ -2,7 +2,7 @@
 
 use super::{publish, setup, Endpoint, Inbox, StepInbox, TransportConfig, TransportError};
 use crate::cosim::messages::Hello;
-use crate::cosim::messages::{Assembler, Finish, FluidSampleSet, GrainStates, Parted};
+use crate::cosim::messages::{Finish, FluidSampleSet, GrainStates};
 use crate::cosim::protocol::Role;
 use crate::cosim::topics::Topic;
 use ros2_client::{qos::History, MessageTypeName, Name, Publisher, QosProfile, Subscription};
@@ -158,14 +158,6 @@ pub fn handshake(
     }
 }
 
-/// Puts a part into `a`: its step whole once complete; a refused part is logged.
-fn whole<M: Parted>(a: &mut Assembler<M>, part: M) -> Option<M> {
-    a.push(part).unwrap_or_else(|e| {
-        tracing::warn!("refused a part: {e}");
-        None
-    })
-}
-
 /// Every topic of a run as the recorder sees them: all subscribed, nothing published but its own
 /// `Hello` (role `recorder`), with one readiness poll over all of them.
 pub struct RecorderLink {
@@ -179,8 +171,7 @@ pub struct RecorderLink {
     clock: Subscription<crate::cosim::messages::RosClock>,
     /// The grain states and samples come in parts (contract version 3); the recorder records
     /// whole steps.
-    states_parts: Assembler<GrainStates>,
-    samples_parts: Assembler<FluidSampleSet>,
+    steps: crate::record::StepAssembler,
     poll: Option<(rustdds::mio1::Poll, rustdds::mio1::Events)>,
     /// Endpoint (declared last: readers and writers drop before their participant).
     pub endpoint: Endpoint,
@@ -216,8 +207,7 @@ impl RecorderLink {
             field: e.subscription(Topic::FluidField)?,
             finish: e.subscription(Topic::Finish)?,
             clock,
-            states_parts: Assembler::new(),
-            samples_parts: Assembler::new(),
+            steps: Default::default(),
             poll: None,
             endpoint: e,
         };
@@ -257,8 +247,10 @@ impl RecorderLink {
                         match $sub.take() {
                             Ok(Some((m, info))) => {
                                 n += 1;
-                                if let Some(r) = $wrap(m) {
-                                    f(r, source_ns(&info));
+                                match self.steps.push($wrap(m)) {
+                                    Ok(Some(r)) => f(r, source_ns(&info)),
+                                    Ok(None) => {}
+                                    Err(e) => tracing::warn!("refused a part: {e}"),
                                 }
                             }
                             Ok(None) => {}
@@ -268,14 +260,12 @@ impl RecorderLink {
                         }
                     };
                 }
-                take!(self.hello, |m| Some(Recorded::Hello(m)));
-                take!(self.states, |m| whole(&mut self.states_parts, m)
-                    .map(Recorded::GrainStates));
-                take!(self.samples, |m| whole(&mut self.samples_parts, m)
-                    .map(Recorded::FluidSamples));
-                take!(self.field, |m| Some(Recorded::FluidField(m)));
-                take!(self.finish, |m| Some(Recorded::Finish(m)));
-                take!(self.clock, |m| Some(Recorded::Clock(m)));
+                take!(self.hello, Recorded::Hello);
+                take!(self.states, Recorded::GrainStates);
+                take!(self.samples, Recorded::FluidSamples);
+                take!(self.field, Recorded::FluidField);
+                take!(self.finish, Recorded::Finish);
+                take!(self.clock, Recorded::Clock);
                 if n == before {
                     break;
                 }

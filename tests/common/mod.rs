@@ -280,3 +280,13 @@ pub fn printed<T: std::str::FromStr>(text: &str, key: &str) -> T {
         .and_then(|v| v.trim().parse().ok())
         .unwrap_or_else(|| panic!("no {key} in {text}"))
 }
+
+/// A scenario named `name` of 1,000 grains in a barge 20 cm wide, run for `end` s after the release
+/// (the default end time when `None`): more than one part of [`dumpsim::cosim::messages::PART_GRAINS`]
+/// grains, so every step's grain states and samples travel in two parts (contract version 3).
+pub fn two_part_load(name: &str, end: Option<f64>) -> String {
+    const GRAINS: usize = 1000;
+    const { assert!(GRAINS > dumpsim::cosim::messages::PART_GRAINS) };
+    let run = end.map_or(String::new(), |t| format!("[run]\nend_time = {t}\n"));
+    format!("name = \"{name}\"\n[barge]\ninner_width = 0.2\n[grains]\ncount = {GRAINS}\n{run}")
+}

@@ -234,6 +234,16 @@ fn a_node_without_partner_says_what_it_waited_for() {
     );
 }
 
+/// The number printed right after `key` in `line`.
+fn number_after(line: &str, key: &str) -> Option<f64> {
+    line.split(key)
+        .nth(1)?
+        .split_whitespace()
+        .next()?
+        .parse()
+        .ok()
+}
+
 #[test]
 fn bench_dump_as_nodes_reports_the_run_and_splits_its_wall_time() {
     let d = dir("bench-dump");
@@ -266,14 +276,7 @@ fn bench_dump_as_nodes_reports_the_run_and_splits_its_wall_time() {
         assert!(split.contains(&format!("{part} ")), "{split}");
     }
     // Both nodes' own accounts were read: each advanced for some time.
-    let seconds = |after: &str| -> f64 {
-        split
-            .split(after)
-            .nth(1)
-            .and_then(|r| r.split_whitespace().next())
-            .and_then(|v| v.parse().ok())
-            .unwrap_or(-1.0)
-    };
+    let seconds = |key: &str| number_after(split, key).unwrap_or(-1.0);
     assert!(seconds("DEM ") > 0.0 && seconds("fluid ") > 0.0, "{split}");
     // The split partitions the wall time: the DEM node's own accounts (advancing, waiting for the
     // samples) fit inside the run's wall time, and no part is negative.
@@ -287,14 +290,7 @@ fn bench_dump_as_nodes_reports_the_run_and_splits_its_wall_time() {
         .lines()
         .find(|l| l.trim_start().starts_with("node accounts:"))
         .unwrap_or_else(|| panic!("no node accounts in {text_out}"));
-    let after = |key: &str| -> f64 {
-        accounts
-            .split(key)
-            .nth(1)
-            .and_then(|r| r.split_whitespace().next())
-            .and_then(|v| v.parse().ok())
-            .unwrap_or(f64::NAN)
-    };
+    let after = |key: &str| number_after(accounts, key).unwrap_or(f64::NAN);
     let (advancing, waiting) = (after("DEM advancing "), after("waiting for samples "));
     assert!(advancing + waiting <= wall + 0.01, "{accounts} in {wall} s");
     for p in ["DEM ", "fluid ", "exchange ", "other "] {

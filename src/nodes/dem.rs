@@ -137,7 +137,8 @@ fn publish_clock(link: &DemLink, t: f64) {
     }
 }
 
-/// Runs the DEM node: fill, handshake, lockstep, finish.
+/// Runs the DEM node: its participant (discovery then proceeds while the load settles), fill,
+/// handshake, lockstep, finish.
 pub fn run_dem_node(
     s: &Scenario,
     config: TransportConfig,
@@ -159,11 +160,12 @@ pub fn run_dem_node_watched(
 ) -> Result<DemNodeOutcome, NodeError> {
     let mut dump = BargeDump::new(s)?;
     dump.world.set_workers(workers);
+    // The participant first: discovery runs in the transport's threads while the load settles.
+    let mut link = DemLink::new(config.clone())?;
     let fill = dump.fill(progress)?;
     dump.release();
     let mut dem = DemSide::new(dump, s.coupling.interval)?;
     let n = dem.dump.world.grains.len();
-    let mut link = DemLink::new(config.clone())?;
     let hello = Hello::of(Role::Dem, s, n as u32);
     let peer = link.handshake(&hello, stop)?;
     watch.handshake(&peer);

@@ -108,7 +108,8 @@ impl Greet for FluidLink {
 }
 
 /// Publishes `ours` every 100 ms until a Hello with role `want` arrives (and, for the DEM with
-/// `wait_for_recorder`, a recorder's), then checks it; gives up when `stop()` says so.
+/// `wait_for_recorder`, a recorder's), then checks it and returns at once; gives up when `stop()`
+/// says so.
 pub fn handshake(
     out: &Publisher<Hello>,
     inbox: &mut Inbox<Hello>,
@@ -132,11 +133,14 @@ pub fn handshake(
                 tracing::info!("recorder matched");
                 need_recorder = false;
             }
-            if Role::of(&h) != Some(want) {
-                continue;
+            if Role::of(&h) == Some(want) {
+                crate::cosim::protocol::check_peer(&h, ours)?;
+                partner = Some(h);
             }
-            crate::cosim::protocol::check_peer(&h, ours)?;
-            partner = Some(h);
+            if partner.is_some() && !need_recorder {
+                // Everyone is here: no need to wait out the window.
+                break;
+            }
         }
         if let Some(p) = partner.as_ref().filter(|_| !need_recorder) {
             return Ok(p.clone());

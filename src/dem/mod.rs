@@ -36,7 +36,9 @@ use crate::coupling::FluidInput;
 use crate::math::{perp, Real, Vector};
 use crate::work::{self, SharedWorkers};
 use broad_phase::NeighborList;
-use contact_law::{ContactKinematics, ContactLaw, ContactParameters, Rolling, SpringDashpot};
+use contact_law::{
+    ContactKinematics, ContactLaw, ContactParameters, Rolling, RollingConstants, SpringDashpot,
+};
 use grain_set::GrainSet;
 use wall::WallSet;
 
@@ -162,7 +164,9 @@ impl DemWorld {
                 });
             }
         }
-        let neighbors = NeighborList::new(params.skin);
+        let mut neighbors = NeighborList::new(params.skin);
+        neighbors
+            .set_rolling_law((params.contact.rolling_friction > 0.0).then_some(params.contact));
         Ok(Self {
             grains,
             walls,
@@ -344,7 +348,7 @@ impl DemWorld {
             start: &nl.start,
             partner: &nl.partner,
             sqrt_meff: &nl.sqrt_meff,
-            rolling_radius: &nl.rolling_radius,
+            rolling: &nl.rolling,
             rolling_inertia: &nl.rolling_inertia,
         };
         if one_thread {
@@ -707,7 +711,7 @@ struct Rows<'a> {
     start: &'a [u32],
     partner: &'a [u32],
     sqrt_meff: &'a [Real],
-    rolling_radius: &'a [Real],
+    rolling: &'a [RollingConstants],
     rolling_inertia: &'a [Real],
 }
 
@@ -757,11 +761,11 @@ impl Law {
             let (la, lb) = (a - k0, b - k0);
             let shear = &mut shear[la..lb][..m];
             let touching = &mut touching[la..lb][..m];
-            let (roll, rolling_radius, rolling_inertia): (&mut [Real], &[Real], &[Real]) =
+            let (roll, rolling, rolling_inertia): (&mut [Real], &[RollingConstants], &[Real]) =
                 if ROLLING {
                     (
                         &mut roll[la..lb][..m],
-                        &rows.rolling_radius[a..b][..m],
+                        &rows.rolling[a..b][..m],
                         &rows.rolling_inertia[a..b][..m],
                     )
                 } else {
@@ -780,9 +784,9 @@ impl Law {
                     touching: &mut touching[q],
                 };
                 let rolling = if ROLLING {
-                    (rolling_radius[q], rolling_inertia[q])
+                    (rolling[q], rolling_inertia[q])
                 } else {
-                    (0.0, 0.0)
+                    (RollingConstants::default(), 0.0)
                 };
                 match self.pair::<ROLLING>(gi, gj, sqrt_meff[q], rolling, h) {
                     PairContact::Apart { opened: false } => {}
@@ -867,14 +871,14 @@ impl Law {
     }
 
     /// The law for the listed pair of row grain `gi` and partner `gj` (`sm` = sqrt(m_eff), `rolling`
-    /// = (R_r, I_r)), updating the pair's history.
+    /// = (the pair's rolling constants, I_r)), updating the pair's history.
     #[inline(always)]
     fn pair<const ROLLING: bool>(
         &self,
         gi: PairGrain,
         gj: PairGrain,
         sm: Real,
-        rolling: (Real, Real),
+        rolling: (RollingConstants, Real),
         h: PairHistory<'_>,
     ) -> PairContact {
         let d = gj.p - gi.p;
@@ -907,9 +911,9 @@ impl Law {
         match self.law(sm).evaluate(kin, h.shear, self.dt, first) {
             Some((fnrm, ftan)) => {
                 let f = -fnrm * nrm - ftan * tan;
-                let (rr, ir) = rolling;
+                let (k, ir) = rolling;
                 let moment = (ROLLING && ir > 0.0).then(|| {
-                    let r = Rolling::new(&self.contact, rr, ir, gi.w - gj.w);
+                    let r = Rolling::of(k, gi.w - gj.w);
                     contact_law::rolling_moment(r, h.roll, fnrm, self.dt)
                 });
                 PairContact::Force { f, ftan, moment }

@@ -7,6 +7,12 @@ use crate::scenario::Scenario;
 use crate::transport::{publish, Hello, TransportConfig};
 use std::time::{Duration, Instant};
 
+/// After a stop request: the quiet that ends the recording (what had arrived is written first).
+const STOP_QUIET: Duration = Duration::from_millis(50);
+
+/// After a stop request: the longest the recorder goes on writing what keeps arriving.
+const STOP_GRACE: Duration = Duration::from_secs(1);
+
 /// How the recorder node records.
 #[derive(Debug, Clone)]
 pub struct RecorderOptions {
@@ -23,8 +29,8 @@ pub struct RecorderOptions {
 
 /// Runs the recorder node: announces itself (so a DEM started with `wait_for_recorder` waits for
 /// it), records every topic of the run into the MCAP file, and finishes the file when the run ends
-/// (the `Finish` message, then half a second of quiet), on `stop()` (Ctrl-C, SIGTERM) or after the
-/// idle time-out. Every message it keeps is also handed to `live` (e.g. a Rerun view).
+/// (the `Finish` message, then half a second of quiet), on `stop()` (Ctrl-C, SIGTERM: once what
+/// has arrived is written and 50 ms passed without a message) or after the idle time-out. Every message it keeps is also handed to `live` (e.g. a Rerun view).
 pub fn run_recorder_node(
     s: &Scenario,
     config: TransportConfig,
@@ -52,10 +58,13 @@ pub fn run_recorder_node(
     // The ids, diameters and densities of step 0, to make later grain states whole for the view.
     let mut statics = None;
     let mut incomplete_warned = false;
+    // When a stop was asked for: the recording ends once what has arrived is written and nothing
+    // more came for STOP_QUIET (at the latest STOP_GRACE after the request).
+    let mut stop_asked: Option<Instant> = None;
     loop {
-        if stop() {
+        if stop_asked.is_none() && stop() {
             tracing::info!("stopped on request; finishing the recording");
-            break;
+            stop_asked = Some(Instant::now());
         }
         if !started && last_hello.elapsed() >= Duration::from_millis(100) {
             publish(&link.hello_out, Topic::Hello, hello.clone())?;
@@ -104,6 +113,11 @@ pub fn run_recorder_node(
         }
         if got > 0 {
             last_message = Instant::now();
+        }
+        if stop_asked
+            .is_some_and(|t| last_message.elapsed() > STOP_QUIET || t.elapsed() > STOP_GRACE)
+        {
+            break;
         }
         if finished_at.is_some() && last_message.elapsed() > Duration::from_millis(500) {
             break;

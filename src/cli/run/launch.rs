@@ -440,23 +440,26 @@ fn stop_process(ch: &mut Child) {
     let _ = ch.wait();
 }
 
-/// Lets the recorder finish on its own (it stops half a second after the final message), then
-/// stops it; reads what it recorded.
+/// Tells the recorder to finish, the DEM and fluid nodes having exited: what they sent has arrived
+/// or waits in its queues, so it writes that and stops after 50 ms without a message, instead of
+/// the half second of quiet after the final message it waits for on its own. Then reads what it
+/// recorded.
 fn finish_recorder(c: &mut Option<Child>, out: &Path) -> anyhow::Result<Option<RecordingSummary>> {
     let Some(ch) = c.as_mut() else {
         return Ok(None);
     };
+    crate::cli::signals::terminate(ch.id());
     let until = Instant::now() + Duration::from_secs(10);
     let status = loop {
         if let Some(st) = ch.try_wait()? {
             break st;
         }
         if Instant::now() > until {
-            tracing::warn!("the recorder did not stop by itself; telling it to finish");
-            crate::cli::signals::terminate(ch.id());
+            tracing::warn!("the recorder did not finish within 10 s of being told to; killing it");
+            let _ = ch.kill();
             break ch.wait()?;
         }
-        std::thread::sleep(Duration::from_millis(50));
+        std::thread::sleep(Duration::from_millis(5));
     };
     let log = out.join("recorder.log");
     anyhow::ensure!(

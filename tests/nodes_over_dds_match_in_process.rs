@@ -267,12 +267,12 @@ fn bench_dump_as_nodes_reports_the_run_and_splits_its_wall_time() {
             && text_out.contains("0.050 s simulated (10 coupling steps)"),
         "{text_out}"
     );
-    // The four parts of the split, each a share of the wall time.
+    // The five parts of the split, each a share of the wall time.
     let split = text_out
         .lines()
         .find(|l| l.trim_start().starts_with("split:"))
         .unwrap_or_else(|| panic!("no split in {text_out}"));
-    for part in ["DEM", "fluid", "exchange", "other"] {
+    for part in ["DEM", "fluid", "exchange", "fill", "other"] {
         assert!(split.contains(&format!("{part} ")), "{split}");
     }
     // Both nodes' own accounts were read: each advanced for some time.
@@ -292,8 +292,14 @@ fn bench_dump_as_nodes_reports_the_run_and_splits_its_wall_time() {
         .unwrap_or_else(|| panic!("no node accounts in {text_out}"));
     let after = |key: &str| number_after(accounts, key).unwrap_or(f64::NAN);
     let (advancing, waiting) = (after("DEM advancing "), after("waiting for samples "));
-    assert!(advancing + waiting <= wall + 0.01, "{accounts} in {wall} s");
-    for p in ["DEM ", "fluid ", "exchange ", "other "] {
+    // The fill ran (60 grains rained in and settled) and, with the DEM's accounts, fits the wall.
+    let fill = seconds("fill ");
+    assert!(fill > 0.0, "{split}");
+    assert!(
+        advancing + waiting + fill <= wall + 0.01,
+        "{accounts}; {split} in {wall} s"
+    );
+    for p in ["DEM ", "fluid ", "exchange ", "fill ", "other "] {
         assert!(seconds(p) >= 0.0, "{split}");
     }
 }

@@ -37,7 +37,7 @@ pub enum BenchWhich {
         #[arg(long)]
         scenario: Option<std::path::PathBuf>,
         /// Run the DEM and the fluid as two node processes over DDS (run it in a network namespace)
-        /// and split the wall time into DEM, fluid, exchange and other (fill, start-up, discovery).
+        /// and split the wall time into DEM, fluid, exchange, fill and other (start-up, discovery).
         #[arg(long)]
         nodes: bool,
         /// Override the coupling mode.
@@ -394,7 +394,8 @@ fn bench_dump(
 /// from the nodes' own accounts (`dem.json`, `fluid.json`): DEM = its advancing, fluid = its
 /// commands, exchange = the DEM's waiting for samples less the fluid's time from taking the grain
 /// states to publishing the samples (serial exchange: the DEM waits while the fluid answers),
-/// other = the rest (fill, start-up, discovery, output).
+/// fill = the DEM node's fill (the load settling in the closed barge), other = the rest (start-up,
+/// discovery, output).
 fn bench_dump_nodes(
     scenario: &dumpsim::scenario::Scenario,
     depths: &[f64],
@@ -442,13 +443,14 @@ fn bench_dump_nodes(
         let (dem_s, wait_s, fluid_s, answer_s) =
             (dem.compute_s, dem.wait_s, fluid.compute_s, fluid.answer_s);
         // The split partitions the DEM node's wall time: advancing, waiting for the samples (the
-        // fluid answering, then the exchange: the rest of the wait), and the rest (fill, start-up,
-        // discovery). The fluid's work after publishing its samples (the fields) overlaps the
+        // fluid answering, then the exchange: the rest of the wait), the fill, and the rest
+        // (start-up, discovery, output). The fluid's work after publishing its samples (the fields) overlaps the
         // DEM's next interval and is shown apart. On one shared CPU the fluid's clock can also run
         // while the DEM holds the CPU, so its answering is capped at the DEM's wait.
         let fluid_answer = answer_s.min(wait_s);
         let exchange = wait_s - fluid_answer;
-        let other = (wall - dem_s - wait_s).max(0.0);
+        let fill_s = dem.fill_s;
+        let other = (wall - dem_s - wait_s - fill_s).max(0.0);
         let overlapped = (fluid_s - answer_s).max(0.0);
         let (simulated, grains, steps) = (dem.dump.simulated_time, dem.dump.grains, dem.intervals);
         let pct = |x: f64| 100.0 * x / wall;
@@ -460,11 +462,12 @@ fn bench_dump_nodes(
             "  node accounts: DEM advancing {dem_s:.2} s, waiting for samples {wait_s:.2} s; fluid from grain states to samples {answer_s:.2} s, computing {fluid_s:.2} s"
         );
         println!(
-            "  split: DEM {dem_s:.2} s ({:.1} %), fluid {fluid_answer:.2} s ({:.1} %), exchange {exchange:.2} s ({:.1} %, {:.2} ms a step), other {other:.2} s ({:.1} %: fill, start-up, discovery); the fluid's work after its answers (fields) {overlapped:.2} s, overlapping the DEM",
+            "  split: DEM {dem_s:.2} s ({:.1} %), fluid {fluid_answer:.2} s ({:.1} %), exchange {exchange:.2} s ({:.1} %, {:.2} ms a step), fill {fill_s:.2} s ({:.1} %), other {other:.2} s ({:.1} %: start-up, discovery, output); the fluid's work after its answers (fields) {overlapped:.2} s, overlapping the DEM",
             pct(dem_s),
             pct(fluid_answer),
             pct(exchange),
             1e3 * exchange / (steps + 1) as f64,
+            pct(fill_s),
             pct(other)
         );
         println!("  network: {}", udp_since(udp));

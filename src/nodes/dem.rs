@@ -162,7 +162,9 @@ pub fn run_dem_node_watched(
     dump.world.set_workers(workers);
     // The participant first: discovery runs in the transport's threads while the load settles.
     let mut link = DemLink::new(config.clone())?;
+    let filling = Instant::now();
     let fill = dump.fill(progress)?;
+    let fill_s = filling.elapsed().as_secs_f64();
     dump.release();
     let mut dem = DemSide::new(dump, s.coupling.interval)?;
     let n = dem.dump.world.grains.len();
@@ -240,5 +242,6 @@ pub fn run_dem_node_watched(
         substeps: dem.substeps,
         compute_s,
         wait_s,
+        fill_s,
     })
 }

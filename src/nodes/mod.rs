@@ -77,6 +77,10 @@ pub struct DemNodeOutcome {
     pub compute_s: f64,
     /// Wall time spent waiting for the fluid's samples (s).
     pub wait_s: f64,
+    /// Wall time of the fill, the load settling in the closed barge (s; 0 in reports written
+    /// before it was kept).
+    #[serde(default)]
+    pub fill_s: f64,
 }
 
 /// What the fluid node reports.

@@ -13,7 +13,6 @@
 //! pairs in which grain j is the partner, ascending) and the wall candidates by grain (`wall_start`),
 //! so that every grain can sum its own forces in a fixed order whatever thread computes them.
 
-use super::contact_law::{ContactParameters, RollingConstants};
 use super::grain_set::GrainSet;
 use super::wall::WallSet;
 use crate::math::{Real, Vector};
@@ -56,11 +55,6 @@ pub struct NeighborList {
     /// Effective moment of inertia about the contact, 1/I_r = 1/(I_i + m_i r_i²) + 1/(I_j + m_j r_j²)
     /// (kg m²); 0 when a grain's rotation is locked (then no rolling moment).
     pub rolling_inertia: Vec<Real>,
-    /// The rolling law's constants of each pair ([`NeighborList::set_rolling_law`]; empty without
-    /// it): computed once a build instead of at every step of every contact.
-    pub rolling: Vec<RollingConstants>,
-    /// The contact parameters whose rolling law `rolling` holds.
-    rolling_law: Option<ContactParameters>,
     /// Whether the pairs keep their force for the reaction jobs (set once the force stage has run on
     /// several threads; until then the three arrays below stay empty).
     pub keep_pair_forces: bool,
@@ -87,22 +81,6 @@ impl NeighborList {
         Self {
             skin,
             ..Self::default()
-        }
-    }
-
-    /// Keeps the rolling law's constants of every pair under `law` (`None`: none kept).
-    pub fn set_rolling_law(&mut self, law: Option<ContactParameters>) {
-        self.rolling_law = law;
-        self.rolling_constants();
-    }
-
-    /// Recomputes [`NeighborList::rolling`] for the pairs listed.
-    fn rolling_constants(&mut self) {
-        self.rolling.clear();
-        if let Some(c) = &self.rolling_law {
-            let pairs = self.rolling_radius.iter().zip(&self.rolling_inertia);
-            self.rolling
-                .extend(pairs.map(|(&rr, &ir)| RollingConstants::new(c, rr, ir)));
         }
     }
 
@@ -180,7 +158,6 @@ impl NeighborList {
         self.sqrt_meff = new_meff;
         self.rolling_radius = rr;
         self.rolling_inertia = ir;
-        self.rolling_constants();
         // Pairs by partner: counting sort of the pair indices on j (stable, so ascending k).
         let pairs = self.partner.len();
         self.col_start.clear();

@@ -349,39 +349,9 @@ impl Rolling {
     /// inertia `ir` about the contact (kg m²), under `c`.
     #[inline(always)]
     pub fn new(c: &ContactParameters, rr: Real, ir: Real, rate: Real) -> Self {
-        Self::of(RollingConstants::new(c, rr, ir), rate)
-    }
-
-    /// Rolling at relative rate `rate` of a contact with the constants `k`.
-    #[inline(always)]
-    pub fn of(k: RollingConstants, rate: Real) -> Self {
-        Self {
-            rate,
-            stiffness: k.stiffness,
-            damping: k.damping,
-            arm: k.arm,
-        }
-    }
-}
-
-/// What the rolling law of a contact keeps while the contact lasts: k_r, C_r and μ_r R_r.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct RollingConstants {
-    /// Rolling stiffness k_r (N m/rad).
-    pub stiffness: Real,
-    /// Dashpot coefficient C_r = 2 η_r sqrt(I_r k_r) (N m s/rad).
-    pub damping: Real,
-    /// Limit μ_r R_r (N m per N of normal force).
-    pub arm: Real,
-}
-
-impl RollingConstants {
-    /// The constants of a contact with rolling radius `rr` and effective moment of inertia `ir`
-    /// about the contact (kg m²), under `c`.
-    #[inline(always)]
-    pub fn new(c: &ContactParameters, rr: Real, ir: Real) -> Self {
         let k = c.rolling_stiffness(rr);
         Self {
+            rate,
             stiffness: k,
             damping: 2.0 * c.rolling_damping_ratio * (ir * k).sqrt(),
             arm: c.rolling_friction * rr,

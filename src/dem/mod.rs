@@ -36,9 +36,7 @@ use crate::coupling::FluidInput;
 use crate::math::{perp, Real, Vector};
 use crate::work::{self, SharedWorkers};
 use broad_phase::NeighborList;
-use contact_law::{
-    ContactKinematics, ContactLaw, ContactParameters, Rolling, RollingConstants, SpringDashpot,
-};
+use contact_law::{ContactKinematics, ContactLaw, ContactParameters, Rolling, SpringDashpot};
 use grain_set::GrainSet;
 use wall::WallSet;
 
@@ -164,9 +162,7 @@ impl DemWorld {
                 });
             }
         }
-        let mut neighbors = NeighborList::new(params.skin);
-        neighbors
-            .set_rolling_law((params.contact.rolling_friction > 0.0).then_some(params.contact));
+        let neighbors = NeighborList::new(params.skin);
         Ok(Self {
             grains,
             walls,
@@ -348,7 +344,7 @@ impl DemWorld {
             start: &nl.start,
             partner: &nl.partner,
             sqrt_meff: &nl.sqrt_meff,
-            rolling: &nl.rolling,
+            rolling_radius: &nl.rolling_radius,
             rolling_inertia: &nl.rolling_inertia,
         };
         if one_thread {
@@ -711,7 +707,7 @@ struct Rows<'a> {
     start: &'a [u32],
     partner: &'a [u32],
     sqrt_meff: &'a [Real],
-    rolling: &'a [RollingConstants],
+    rolling_radius: &'a [Real],
     rolling_inertia: &'a [Real],
 }
 
@@ -761,11 +757,11 @@ impl Law {
             let (la, lb) = (a - k0, b - k0);
             let shear = &mut shear[la..lb][..m];
             let touching = &mut touching[la..lb][..m];
-            let (roll, rolling, rolling_inertia): (&mut [Real], &[RollingConstants], &[Real]) =
+            let (roll, rolling_radius, rolling_inertia): (&mut [Real], &[Real], &[Real]) =
                 if ROLLING {
                     (
                         &mut roll[la..lb][..m],
-                        &rows.rolling[a..b][..m],
+                        &rows.rolling_radius[a..b][..m],
                         &rows.rolling_inertia[a..b][..m],
                     )
                 } else {
@@ -784,9 +780,9 @@ impl Law {
                     touching: &mut touching[q],
                 };
                 let rolling = if ROLLING {
-                    (rolling[q], rolling_inertia[q])
+                    (rolling_radius[q], rolling_inertia[q])
                 } else {
-                    (RollingConstants::default(), 0.0)
+                    (0.0, 0.0)
                 };
                 match self.pair::<ROLLING>(gi, gj, sqrt_meff[q], rolling, h) {
                     PairContact::Apart { opened: false } => {}
@@ -871,14 +867,14 @@ impl Law {
     }
 
     /// The law for the listed pair of row grain `gi` and partner `gj` (`sm` = sqrt(m_eff), `rolling`
-    /// = (the pair's rolling constants, I_r)), updating the pair's history.
+    /// = (R_r, I_r)), updating the pair's history.
     #[inline(always)]
     fn pair<const ROLLING: bool>(
         &self,
         gi: PairGrain,
         gj: PairGrain,
         sm: Real,
-        rolling: (RollingConstants, Real),
+        rolling: (Real, Real),
         h: PairHistory<'_>,
     ) -> PairContact {
         let d = gj.p - gi.p;
@@ -911,9 +907,9 @@ impl Law {
         match self.law(sm).evaluate(kin, h.shear, self.dt, first) {
             Some((fnrm, ftan)) => {
                 let f = -fnrm * nrm - ftan * tan;
-                let (k, ir) = rolling;
+                let (rr, ir) = rolling;
                 let moment = (ROLLING && ir > 0.0).then(|| {
-                    let r = Rolling::of(k, gi.w - gj.w);
+                    let r = Rolling::new(&self.contact, rr, ir, gi.w - gj.w);
                     contact_law::rolling_moment(r, h.roll, fnrm, self.dt)
                 });
                 PairContact::Force { f, ftan, moment }

@@ -54,41 +54,31 @@ fn our_mac_and_still_nodes_pass_every_point() {
     }
 }
 
+/// Runs the check (domain `domain`) on the broken node with `defect`; asserts that the run fails
+/// and that point `name` fails giving `reason`; returns the whole report.
+fn fails_on(domain: u32, defect: &str, name: &str, reason: &str) -> String {
+    let (ok, out) = check(domain, &format!("{} --defect {defect}", broken().display()));
+    assert!(!ok, "{out}");
+    let p = point(&out, name);
+    assert!(p.contains("FAIL") && p.contains(reason), "{p}");
+    out
+}
+
 #[test]
 fn a_broken_node_fails_on_the_point_it_breaks() {
     let b = broken();
     assert!(b.exists(), "{} not built", b.display());
-    let (ok, out) = check(51, &format!("{} --defect short", b.display()));
-    assert!(!ok, "{out}");
-    let p = point(&out, "arrays of the right length");
-    assert!(
-        p.contains("FAIL") && p.contains("has 299 entries, expected 300"),
-        "{p}"
-    );
+    let length = "arrays of the right length";
+    let out = fails_on(51, "short", length, "has 299 entries, expected 300");
     assert!(point(&out, "handshake").contains("PASS"), "{out}");
     assert!(point(&out, "finite values").contains("PASS"), "{out}");
     assert!(point(&out, "answers every step").contains("FAIL"), "{out}");
     assert!(out.contains("does not follow the contract"), "{out}");
 
-    let (ok, out) = check(52, &format!("{} --defect nan", b.display()));
-    assert!(!ok, "{out}");
-    let p = point(&out, "finite values");
-    assert!(
-        p.contains("FAIL") && p.contains("non-finite `u` at index 0"),
-        "{p}"
-    );
-    assert!(
-        point(&out, "arrays of the right length").contains("PASS"),
-        "{out}"
-    );
+    let out = fails_on(52, "nan", "finite values", "non-finite `u` at index 0");
+    assert!(point(&out, length).contains("PASS"), "{out}");
 
-    let (ok, out) = check(88, &format!("{} --defect overlap", b.display()));
-    assert!(!ok, "{out}");
-    let p = point(&out, "arrays of the right length");
-    assert!(
-        p.contains("FAIL") && p.contains("overlaps another part of the step"),
-        "{p}"
-    );
+    let out = fails_on(88, "overlap", length, "overlaps another part of the step");
     assert!(point(&out, "answers every step").contains("FAIL"), "{out}");
     assert!(point(&out, "finite values").contains("PASS"), "{out}");
 
@@ -99,10 +89,7 @@ fn a_broken_node_fails_on_the_point_it_breaks() {
         point(&out, "acknowledges the final message").contains("FAIL"),
         "{out}"
     );
-    assert!(
-        point(&out, "arrays of the right length").contains("PASS"),
-        "{out}"
-    );
+    assert!(point(&out, length).contains("PASS"), "{out}");
 }
 
 #[test]

@@ -104,9 +104,13 @@ fn a_run_records_by_default_into_recordings() {
 }
 
 /// Records scenario `text` in process and as node processes with the recorder node (domain
-/// `domain`), and checks that the two recordings hold the same grain states, samples, fields and
-/// final message.
-fn recorder_node_records_what_the_in_process_run_records(name: &str, text: &str, domain: u32) {
+/// `domain`), checks that the two recordings hold the same grain states, samples, fields and
+/// final message, and returns the node run's recording.
+fn recorder_node_records_what_the_in_process_run_records(
+    name: &str,
+    text: &str,
+    domain: u32,
+) -> std::path::PathBuf {
     let d = dir(name);
     let f = d.join("s.toml");
     std::fs::write(&f, text).unwrap();
@@ -174,6 +178,7 @@ fn recorder_node_records_what_the_in_process_run_records(name: &str, text: &str,
             .unwrap();
     assert_eq!(rec["missed_steps"], 0);
     assert!(String::from_utf8_lossy(&out.stdout).contains("recording written to"));
+    dds
 }
 
 #[test]
@@ -184,7 +189,21 @@ fn the_recorder_node_records_the_multi_process_run_as_the_in_process_run() {
 #[test]
 fn the_recorder_node_puts_steps_sent_in_parts_back_together() {
     let text = &common::two_part_load("rec-parts", Some(0.03));
-    recorder_node_records_what_the_in_process_run_records("parts", text, 89);
+    let dds = recorder_node_records_what_the_in_process_run_records("parts", text, 89);
+    // The run went in parts: its recorder offered the parted topics' QoS (keep-last 512,
+    // manual-by-topic liveliness), which the nodes use exactly when they send parts.
+    let bytes = std::fs::read(&dds).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    let ch = summary
+        .channels
+        .values()
+        .find(|c| c.topic.ends_with("/grain_states"))
+        .unwrap();
+    let qos = &ch.metadata["offered_qos_profiles"];
+    assert!(
+        qos.contains("depth: 512") && qos.contains("liveliness: manual_by_topic"),
+        "{qos}"
+    );
 }
 
 #[test]

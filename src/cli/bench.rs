@@ -444,9 +444,10 @@ fn bench_dump_nodes(
             (dem.compute_s, dem.wait_s, fluid.compute_s, fluid.answer_s);
         // The split partitions the DEM node's wall time: advancing, waiting for the samples (the
         // fluid answering, then the exchange: the rest of the wait), the fill, and the rest
-        // (start-up, discovery, output). The fluid's work after publishing its samples (the fields) overlaps the
-        // DEM's next interval and is shown apart. On one shared CPU the fluid's clock can also run
-        // while the DEM holds the CPU, so its answering is capped at the DEM's wait.
+        // (start-up, discovery, output). The fluid's work after publishing its samples (the
+        // fields) overlaps the DEM's next interval and is shown apart. On one shared CPU the
+        // fluid's clock can also run while the DEM holds the CPU, so its answering is capped at
+        // the DEM's wait.
         let fluid_answer = answer_s.min(wait_s);
         let exchange = wait_s - fluid_answer;
         let fill_s = dem.fill_s;

@@ -30,7 +30,8 @@ pub struct RecorderOptions {
 /// Runs the recorder node: announces itself (so a DEM started with `wait_for_recorder` waits for
 /// it), records every topic of the run into the MCAP file, and finishes the file when the run ends
 /// (the `Finish` message, then half a second of quiet), on `stop()` (Ctrl-C, SIGTERM: once what
-/// has arrived is written and 50 ms passed without a message) or after the idle time-out. Every message it keeps is also handed to `live` (e.g. a Rerun view).
+/// has arrived is written and 50 ms passed without a message) or after the idle time-out. Every
+/// message it keeps is also handed to `live` (e.g. a Rerun view).
 pub fn run_recorder_node(
     s: &Scenario,
     config: TransportConfig,

@@ -135,8 +135,8 @@ impl StepAssembler {
 
 /// The QoS a topic is offered with, steps in parts (`parted`: loopback discovery, the default) or
 /// whole (a wider range: keep-last 32, automatic liveliness), as the `offered_qos_profiles` YAML of
-/// rosbag2 (version 9:
-/// enums as lower-case strings; durations as sec/nsec, "infinite" as rmw's maximum).
+/// rosbag2 (version 9: enums as lower-case strings; durations as sec/nsec, "infinite" as rmw's
+/// maximum).
 pub fn offered_qos_yaml(topic: Topic, parted: bool) -> String {
     let reliability = match topic {
         Topic::Clock => "best_effort",

@@ -40,12 +40,19 @@ impl DragLaw {
     /// viscosity `nu`. Written so that it stays finite at zero speed.
     #[inline(always)]
     pub fn cd_times_speed(&self, d: Real, speed: Real, nu: Real) -> Real {
+        self.cd_times_speed_with(stokes_term(d, nu), d, speed, nu)
+    }
+
+    /// [`DragLaw::cd_times_speed`] given the grain's Stokes term `24ν/d` ([`stokes_term`]), which
+    /// depends on the grain and the fluid only (the same bits as computing it here).
+    #[inline(always)]
+    pub fn cd_times_speed_with(&self, stokes: Real, d: Real, speed: Real, nu: Real) -> Real {
         match *self {
-            DragLaw::Paper { cd0 } => 24.0 * nu / d + cd0 * speed,
+            DragLaw::Paper { cd0 } => stokes + cd0 * speed,
             DragLaw::SchillerNaumann => {
                 let re = d * speed / nu;
                 if re < 1000.0 {
-                    24.0 * nu / d * (1.0 + 0.15 * re.powf(0.687))
+                    stokes * (1.0 + 0.15 * re.powf(0.687))
                 } else {
                     0.44 * speed
                 }
@@ -123,16 +130,49 @@ pub struct WaterParameters {
     pub mixture_buoyancy: bool,
 }
 
+/// The Stokes term `24ν/d` of `C_D |u'|` (`24/Re · |u'|`) for a grain of diameter `d`.
+#[inline(always)]
+pub fn stokes_term(d: Real, nu: Real) -> Real {
+    24.0 * nu / d
+}
+
 /// Drag force on a submerged grain: `−½ C_D A ρw |u'| u'`.
 #[inline(always)]
 pub fn drag_force(w: &WaterParameters, diameter: Real, area: Real, rel: Vector) -> Vector {
-    let speed = rel.norm();
-    let c = 0.5
-        * area
-        * w.density
-        * w.drag
-            .cd_times_speed(diameter, speed, w.kinematic_viscosity);
-    -c * rel
+    let grain = DragConstants::new(w, diameter, area);
+    grain.force(w, diameter, rel)
+}
+
+/// The factors of one grain's drag that do not depend on its motion: `½ A ρw` and `24ν/d`, computed
+/// once so that a step pays only for what the relative velocity changes (the same bits as
+/// [`drag_force`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DragConstants {
+    /// `½ A ρw` (kg/m).
+    pub half_area_density: Real,
+    /// `24ν/d` (m/s).
+    pub stokes: Real,
+}
+
+impl DragConstants {
+    /// The constants of a grain of diameter `diameter` and projected area `area` in water `w`.
+    #[inline(always)]
+    pub fn new(w: &WaterParameters, diameter: Real, area: Real) -> Self {
+        Self {
+            half_area_density: 0.5 * area * w.density,
+            stokes: stokes_term(diameter, w.kinematic_viscosity),
+        }
+    }
+
+    /// The drag `−½ C_D A ρw |u'| u'` at relative velocity `rel`.
+    #[inline(always)]
+    pub fn force(&self, w: &WaterParameters, diameter: Real, rel: Vector) -> Vector {
+        let speed = rel.norm();
+        let c = self.half_area_density
+            * w.drag
+                .cd_times_speed_with(self.stokes, diameter, speed, w.kinematic_viscosity);
+        -c * rel
+    }
 }
 
 #[cfg(test)]

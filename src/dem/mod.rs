@@ -31,7 +31,7 @@ pub mod generation;
 pub mod grain_set;
 pub mod wall;
 
-use crate::coupling::drag::{drag_force, Medium};
+use crate::coupling::drag::{DragConstants, Medium};
 use crate::coupling::FluidInput;
 use crate::math::{perp, Real, Vector};
 use crate::work::{self, SharedWorkers};
@@ -138,6 +138,10 @@ pub struct DemWorld {
     reaction_sum: Vec<ReactionSum>,
     /// Which instructions the pair stage may use.
     instructions: Instructions,
+    /// Each grain's factors of the integration that depend on its mass, size and the medium only.
+    step_constants: Vec<StepConstants>,
+    /// The grain count and Δt (bits) `step_constants` were computed for.
+    step_constants_for: Option<(usize, u64)>,
 }
 
 /// Which instructions the pair stage may use; the bits are the same either way.
@@ -176,6 +180,8 @@ impl DemWorld {
             reactions_added: false,
             reaction_sum: Vec::new(),
             instructions: Instructions::default(),
+            step_constants: Vec::new(),
+            step_constants_for: None,
         })
     }
 
@@ -264,9 +270,25 @@ impl DemWorld {
         }
     }
 
-    /// Call after changing walls or grains by hand: the neighbour list is rebuilt before the next step.
+    /// Call after changing walls or grains by hand: the neighbour list (and each grain's integration
+    /// constants) are rebuilt before the next step.
     pub fn invalidate_neighbors(&mut self) {
         self.neighbors.invalidate();
+        self.step_constants_for = None;
+    }
+
+    /// Each grain's [`StepConstants`], computed again when the grain count or Δt has changed.
+    fn refresh_step_constants(&mut self) {
+        let key = (self.grains.len(), self.params.dt.to_bits());
+        if self.step_constants_for == Some(key) {
+            return;
+        }
+        let g = &self.grains;
+        let (dt, gz) = (self.params.dt, -self.params.gravity);
+        self.step_constants = (0..g.len())
+            .map(|i| StepConstants::new(&self.params.medium, dt, gz, g, i))
+            .collect();
+        self.step_constants_for = Some(key);
     }
 
     /// Largest overlap (m) between two grains or a grain and a wall, over the current list.
@@ -423,6 +445,7 @@ impl DemWorld {
     /// gravity, buoyancy and the symplectic Euler update with the checks. The error reported is that
     /// of the first failing grain.
     pub fn grain_stage(&mut self, fluid: FluidInput<'_>) -> Result<(), DemError> {
+        self.refresh_step_constants();
         let g = &mut self.grains;
         let nl = &mut self.neighbors;
         let c = &self.params.contact;
@@ -444,8 +467,8 @@ impl DemWorld {
             mass: &g.mass,
             inertia: &g.inertia,
             volume: &g.volume,
-            area: &g.area,
             external_torque: &g.external_torque,
+            step: &self.step_constants,
         };
         let reactions = Reactions {
             col_start: &nl.col_start,
@@ -1144,8 +1167,54 @@ struct GrainConstants<'a> {
     mass: &'a [Real],
     inertia: &'a [Real],
     volume: &'a [Real],
-    area: &'a [Real],
     external_torque: &'a [Real],
+    step: &'a [StepConstants],
+}
+
+/// The factors of one grain's update that depend only on its mass and size, Δt and the medium,
+/// computed once instead of at every step (each is the same expression, so the same bits, as in the
+/// update). Divisions are the slowest arithmetic of the step (the divider also serves the square
+/// roots), and three of a submerged grain's four are here.
+#[derive(Debug, Clone, Copy)]
+struct StepConstants {
+    /// Weight `m g_z` (N).
+    weight: Real,
+    /// `Δt/m` above the water.
+    dt_over_mass: Real,
+    /// `Δt/(m + m')` in the water.
+    wet_dt_over_mass: Real,
+    /// `m'/(m + m')` in the water (the added-mass share of the force).
+    added_share: Real,
+    /// The drag's constant factors.
+    drag: DragConstants,
+}
+
+impl StepConstants {
+    fn new(medium: &Medium, dt: Real, gz: Real, g: &GrainSet, i: usize) -> Self {
+        let mass = g.mass[i];
+        let (wet_mass, added, drag) = match medium {
+            Medium::Water(w) => {
+                let added = w.added_mass_coefficient * w.density * g.volume[i];
+                let drag = DragConstants::new(w, 2.0 * g.radius[i], g.area[i]);
+                (mass + added, added, drag)
+            }
+            Medium::Dry => (
+                mass,
+                0.0,
+                DragConstants {
+                    half_area_density: 0.0,
+                    stokes: 0.0,
+                },
+            ),
+        };
+        Self {
+            weight: mass * gz,
+            dt_over_mass: dt / mass,
+            wet_dt_over_mass: dt / wet_mass,
+            added_share: added / wet_mass,
+            drag,
+        }
+    }
 }
 
 impl Integrator<'_> {
@@ -1154,11 +1223,12 @@ impl Integrator<'_> {
         let (dt, gz, step, time) = (self.dt, self.gz, self.step, self.time);
         for o in 0..out.position.len() {
             let i = out.first + o;
+            let k = &g.step[i];
             let mut f = out.force[o];
             out.contact_impulse_z[o] += f.y * dt;
-            let mut mass = g.mass[i];
+            let mut dt_over_mass = k.dt_over_mass;
             let mut inertia = g.inertia[i];
-            f.y += g.mass[i] * gz;
+            f.y += k.weight;
             if let Medium::Water(w) = self.medium {
                 if out.position[o].y <= w.surface {
                     let (uf, rho) = match self.fluid {
@@ -1166,18 +1236,17 @@ impl Integrator<'_> {
                         FluidInput::Samples(s) => (s.velocity[i], s.density[i]),
                     };
                     let rel = out.velocity[o] - uf;
-                    let drag = drag_force(w, 2.0 * g.radius[i], g.area[i], rel);
+                    let drag = k.drag.force(w, 2.0 * g.radius[i], rel);
                     f += drag;
                     let rho_b = if w.mixture_buoyancy { rho } else { w.density };
                     f.y -= rho_b * g.volume[i] * gz;
-                    let added = w.added_mass_coefficient * w.density * g.volume[i];
-                    mass += added;
+                    dt_over_mass = k.wet_dt_over_mass;
                     inertia *= 1.0 + w.added_inertia_coefficient;
                     // Fluid impulse of the step: drag plus the added-mass force −m' a, a = f/(m + m').
-                    out.fluid_impulse[o] += (drag - f * (added / mass)) * dt;
+                    out.fluid_impulse[o] += (drag - f * k.added_share) * dt;
                 }
             }
-            let v = out.velocity[o] + f * (dt / mass);
+            let v = out.velocity[o] + f * dt_over_mass;
             let om = out.omega[o] + (out.torque[o] + g.external_torque[i]) * dt / inertia;
             let dx = v * dt;
             let moved2 = dx.norm_squared();

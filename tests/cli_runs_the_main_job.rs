@@ -129,3 +129,49 @@ fn bad_input_is_a_message_not_a_panic() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("--threads must be at least 1"));
 }
+
+/// `--exchange parallel` reaches the run: the scenario the run writes names it, and the fluid,
+/// which then sees the grains one interval late, ends on other bits than with the serial exchange.
+#[test]
+fn exchange_flag_changes_the_run_it_names() {
+    let d = tmp("exchange");
+    let f = d.join("small.toml");
+    std::fs::write(
+        &f,
+        "name = \"small\"\n[grains]\ncount = 60\n[run]\nend_time = 0.3\n",
+    )
+    .unwrap();
+    let run = |exchange: &str| {
+        let out_dir = d.join(exchange);
+        let out = dumpsim()
+            .args([
+                "run",
+                "--in-process",
+                "--quiet",
+                "--no-record",
+                "--no-snapshots",
+                "--exchange",
+                exchange,
+                "--scenario",
+            ])
+            .arg(&f)
+            .arg("--out")
+            .arg(&out_dir)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let toml = std::fs::read_to_string(out_dir.join("scenario.toml")).unwrap();
+        assert!(
+            toml.contains(&format!("exchange = \"{exchange}\"")),
+            "{toml}"
+        );
+        let text = std::fs::read_to_string(out_dir.join("summary.json")).unwrap();
+        let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+        v["outcome"]["fluid_digest"].as_str().unwrap().to_string()
+    };
+    assert_ne!(run("serial"), run("parallel"));
+}

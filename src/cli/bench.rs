@@ -43,6 +43,8 @@ pub enum BenchWhich {
         /// Override the coupling mode.
         #[arg(long, value_parser = crate::cli::common::choice::<dumpsim::scenario::CouplingMode>())]
         coupling: Option<dumpsim::scenario::CouplingMode>,
+        #[arg(long, help = crate::cli::common::EXCHANGE_HELP, value_parser = crate::cli::common::choice::<dumpsim::scenario::Exchange>())]
+        exchange: Option<dumpsim::scenario::Exchange>,
         /// Threads of the solvers (default: every core).
         #[arg(long)]
         threads: Option<usize>,
@@ -169,9 +171,10 @@ pub fn bench(which: BenchWhich) -> anyhow::Result<()> {
             scenario,
             nodes,
             coupling,
+            exchange,
             threads,
         } => {
-            let s = crate::cli::common::load_scenario(scenario.as_ref(), coupling)?;
+            let s = crate::cli::common::load_scenario_with(scenario.as_ref(), coupling, exchange)?;
             let depths = if depths.is_empty() {
                 vec![s.water.depth]
             } else {

@@ -46,6 +46,15 @@ pub fn load_scenario(
     path: Option<&PathBuf>,
     mode: Option<CouplingMode>,
 ) -> anyhow::Result<Scenario> {
+    load_scenario_with(path, mode, None)
+}
+
+/// [`load_scenario`] with the exchange overridden as well.
+pub fn load_scenario_with(
+    path: Option<&PathBuf>,
+    mode: Option<CouplingMode>,
+    exchange: Option<dumpsim::scenario::Exchange>,
+) -> anyhow::Result<Scenario> {
     let mut s = match path {
         Some(p) => Scenario::from_file(p)?,
         None => Scenario::default(),
@@ -53,8 +62,14 @@ pub fn load_scenario(
     if let Some(m) = mode {
         s.coupling.mode = m;
     }
+    if let Some(e) = exchange {
+        s.coupling.exchange = e;
+    }
     Ok(s)
 }
+
+/// The help of every `--exchange` flag.
+pub const EXCHANGE_HELP: &str = "Override the scenario's exchange: `serial` (the default: the fluid advances with the grains of the end of each interval) or `parallel` (both advance at once, the fluid one interval late: at 50 cm depth the node run takes about half the time, but the deposits come out wider, at 30 cm by about 10 %; see the README)";
 
 /// UTC `YYYYmmdd-HHMMSS` from the system clock.
 pub fn utc_stamp() -> String {

@@ -1,6 +1,6 @@
 //! `dumpsim sweep`: the dump over a list of water depths, beside the paper's Table 1.
 
-use crate::cli::common::{bar, choice, load_scenario, utc_stamp, WallClock};
+use crate::cli::common::{bar, choice, load_scenario_with, utc_stamp, WallClock};
 use crate::cli::jobs::parallel;
 use anyhow::Context;
 use clap::Args;
@@ -23,6 +23,8 @@ pub struct SweepArgs {
     /// Override the coupling mode.
     #[arg(long, value_parser = choice::<CouplingMode>())]
     coupling: Option<CouplingMode>,
+    #[arg(long, help = crate::cli::common::EXCHANGE_HELP, value_parser = choice::<dumpsim::scenario::Exchange>())]
+    exchange: Option<dumpsim::scenario::Exchange>,
     /// Grain seeds per depth (the scenario's seed and the next ones): one seed is one sample of a
     /// chaotic flow, so widths are given as mean ± standard deviation over them.
     #[arg(long, default_value_t = 4)]
@@ -46,7 +48,7 @@ pub const TABLE1: [(f64, f64, Option<f64>); 3] = [
 ];
 
 pub fn sweep(args: SweepArgs) -> anyhow::Result<()> {
-    let base = load_scenario(args.scenario.as_ref(), args.coupling)?;
+    let base = load_scenario_with(args.scenario.as_ref(), args.coupling, args.exchange)?;
     anyhow::ensure!(!args.depths.is_empty(), "--depths needs at least one depth");
     anyhow::ensure!(args.seeds >= 1, "--seeds must be at least 1");
     let mut scenarios = vec![];
@@ -84,8 +86,11 @@ pub fn sweep(args: SweepArgs) -> anyhow::Result<()> {
         rows.push((s.water.depth, s.grains.seed, o, wall));
     }
     println!(
-        "dumpsim sweep — coupling {:?}, {} grains, one parameter set for every depth, {} seeds (mean ± sd)",
-        base.coupling.mode, base.grains.count, args.seeds
+        "dumpsim sweep — coupling {:?}, {} exchange, {} grains, one parameter set for every depth, {} seeds (mean ± sd)",
+        base.coupling.mode,
+        dumpsim::scenario::Choice::name(base.coupling.exchange),
+        base.grains.count,
+        args.seeds
     );
     println!(
         "{:>7} | {:>15} {:>15} {:>15} | {:>11} {:>9} | {:>6} {:>13} {:>7}",

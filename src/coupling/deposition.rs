@@ -65,6 +65,34 @@ fn mirror(i: isize, n: usize) -> usize {
     }
 }
 
+/// The smallest box `(i0, i1, j0, j1)` (inclusive) holding every node of `f` that is not ±0
+/// (NaNs included), or `None` when there is none.
+fn nonzero_box(f: &[Real], ni: usize, nj: usize) -> Option<(usize, usize, usize, usize)> {
+    let mut b: Option<(usize, usize, usize, usize)> = None;
+    for j in 0..nj {
+        let row = &f[j * ni..(j + 1) * ni];
+        if let Some(a) = row.iter().position(|v| *v != 0.0) {
+            let z = row.iter().rposition(|v| *v != 0.0).unwrap_or(a);
+            b = Some(match b {
+                None => (a, z, j, j),
+                Some((i0, i1, j0, _)) => (i0.min(a), i1.max(z), j0, j),
+            });
+        }
+    }
+    b
+}
+
+/// The nodes `lo..=hi` along an axis of `n` nodes that a tent of half-width `m` reaches from
+/// non-zero values at `a..=b`: m either side, cut at the walls. The half-sample mirror folds a
+/// node's reads near a wall back onto nodes no farther than m from it, so it reaches no further;
+/// a kernel wider than the axis may fold more than once, and then every node is computed.
+fn reach(a: usize, b: usize, m: usize, n: usize) -> (usize, usize) {
+    if 2 * m + 1 > n {
+        return (0, n - 1);
+    }
+    (a.saturating_sub(m), (b + m).min(n - 1))
+}
+
 impl GridCoupling {
     /// Coupling for grains of (representative) diameter `d` and slab thickness `slab`.
     pub fn new(grid: MacGrid, d: Real, slab: Real) -> Self {
@@ -83,27 +111,38 @@ impl GridCoupling {
     }
 
     /// Applies S in place to a row-major field at `loc`.
+    ///
+    /// The grains fill a small part of a tank, so the spread fields are zero outside a small box:
+    /// only the nodes within the kernel's reach of the non-zero values are computed
+    /// ([`reach`]). Every other node would be a sum of zero terms, i.e. +0, which is what it is
+    /// set to: the result is the same bits as sweeping the whole grid.
     pub fn smooth(&self, loc: Location, f: &mut [Real]) {
         let (ni, nj) = self.grid.nodes(loc);
+        let Some((i0, i1, j0, j1)) = nonzero_box(f, ni, nj) else {
+            f.fill(0.0);
+            return;
+        };
+        let (mx, mz) = (self.half_width_x, self.half_width_z);
+        let (xi0, xi1) = reach(i0, i1, mx, ni);
+        let (zj0, zj1) = reach(j0, j1, mz, nj);
         let mut tmp = vec![0.0; f.len()];
-        let wx = tent(self.half_width_x);
-        let mx = self.half_width_x as isize;
-        for j in 0..nj {
-            for i in 0..ni {
+        let wx = tent(mx);
+        for j in j0..=j1 {
+            for i in xi0..=xi1 {
                 let mut s = 0.0;
                 for (k, w) in wx.iter().enumerate() {
-                    s += w * f[j * ni + mirror(i as isize + k as isize - mx, ni)];
+                    s += w * f[j * ni + mirror(i as isize + k as isize - mx as isize, ni)];
                 }
                 tmp[j * ni + i] = s;
             }
         }
-        let wz = tent(self.half_width_z);
-        let mz = self.half_width_z as isize;
-        for j in 0..nj {
-            for i in 0..ni {
+        f.fill(0.0);
+        let wz = tent(mz);
+        for j in zj0..=zj1 {
+            for i in xi0..=xi1 {
                 let mut s = 0.0;
                 for (k, w) in wz.iter().enumerate() {
-                    s += w * tmp[mirror(j as isize + k as isize - mz, nj) * ni + i];
+                    s += w * tmp[mirror(j as isize + k as isize - mz as isize, nj) * ni + i];
                 }
                 f[j * ni + i] = s;
             }
@@ -204,6 +243,64 @@ mod tests {
     fn tent_weights_sum_to_one() {
         for m in 1..5 {
             assert!((tent(m).iter().sum::<Real>() - 1.0).abs() < 1e-15);
+        }
+    }
+
+    /// S computed on every node (the definition, without the box).
+    fn smooth_everywhere(c: &GridCoupling, loc: Location, f: &mut [Real]) {
+        let (ni, nj) = c.grid.nodes(loc);
+        let mut tmp = vec![0.0; f.len()];
+        let (wx, mx) = (tent(c.half_width_x), c.half_width_x as isize);
+        for j in 0..nj {
+            for i in 0..ni {
+                let mut s = 0.0;
+                for (k, w) in wx.iter().enumerate() {
+                    s += w * f[j * ni + mirror(i as isize + k as isize - mx, ni)];
+                }
+                tmp[j * ni + i] = s;
+            }
+        }
+        let (wz, mz) = (tent(c.half_width_z), c.half_width_z as isize);
+        for j in 0..nj {
+            for i in 0..ni {
+                let mut s = 0.0;
+                for (k, w) in wz.iter().enumerate() {
+                    s += w * tmp[mirror(j as isize + k as isize - mz, nj) * ni + i];
+                }
+                f[j * ni + i] = s;
+            }
+        }
+    }
+
+    #[test]
+    fn smoothing_within_the_box_of_non_zero_values_gives_the_bits_of_the_whole_grid() {
+        // Grids from wider than the kernel to narrower than it (5 mm cells, 3 mm grains: m = 1;
+        // 1 mm cells: m = 5 on an axis of 4 nodes folds the kernel more than once).
+        for (nx, nz, dx) in [(40, 12, 0.005), (9, 4, 0.001), (30, 30, 0.002)] {
+            let c = GridCoupling::new(MacGrid { nx, nz, dx, dz: dx }, 0.003, 0.003);
+            for loc in [Location::Cell, Location::UFace, Location::WFace] {
+                let (ni, nj) = c.grid.nodes(loc);
+                let cases: Vec<Vec<(usize, usize, Real)>> = vec![
+                    vec![],
+                    vec![(0, 0, 1.0)],
+                    vec![(ni - 1, nj - 1, -2.5), (ni / 2, 0, 0.75)],
+                    vec![(ni / 2, nj / 2, 3.0), (ni / 2 + 1, nj / 2, -0.0)],
+                    vec![(1, nj - 1, 1e-300), (ni - 2, 1, 7.0)],
+                ];
+                for case in cases {
+                    let mut f = vec![0.0; ni * nj];
+                    // Negative zeros outside the values: the whole-grid sums turn them into +0.
+                    f[ni * nj - 1] = -0.0;
+                    for &(i, j, v) in &case {
+                        f[j * ni + i] = v;
+                    }
+                    let mut want = f.clone();
+                    smooth_everywhere(&c, loc, &mut want);
+                    c.smooth(loc, &mut f);
+                    let bits = |v: &[Real]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                    assert_eq!(bits(&f), bits(&want), "{nx}x{nz} {loc:?} {case:?}");
+                }
+            }
         }
     }
 

@@ -178,12 +178,38 @@ impl GridCoupling {
     }
 
     /// B S: interpolation through the smoothing (the adjoint of [`GridCoupling::spread`]).
+    ///
+    /// Only the nodes the points' interpolation reads are smoothed, each with the sums of
+    /// [`GridCoupling::smooth`] in its order (the x sums of the rows it needs, then the z sum), so
+    /// the values are the bits of smoothing the whole field first, at a cost that follows the
+    /// number of points instead of the size of the grid.
     pub fn interpolate_smoothed(&self, loc: Location, f: &[Real], points: &[Vector]) -> Vec<Real> {
-        let mut g = f.to_vec();
-        self.smooth(loc, &mut g);
+        let (ni, nj) = self.grid.nodes(loc);
+        let (mx, mz) = (self.half_width_x as isize, self.half_width_z as isize);
+        let (wx, wz) = (tent(self.half_width_x), tent(self.half_width_z));
+        let along_x = |j: usize, i: usize| {
+            let mut s = 0.0;
+            for (k, w) in wx.iter().enumerate() {
+                s += w * f[j * ni + mirror(i as isize + k as isize - mx, ni)];
+            }
+            s
+        };
+        let smoothed = |node: usize| {
+            let (j, i) = (node / ni, node % ni);
+            let mut s = 0.0;
+            for (k, w) in wz.iter().enumerate() {
+                s += w * along_x(mirror(j as isize + k as isize - mz, nj), i);
+            }
+            s
+        };
         points
             .iter()
-            .map(|&p| self.interpolate(loc, &g, p))
+            .map(|&p| {
+                self.weights(loc, p)
+                    .iter()
+                    .map(|&(k, w)| w * smoothed(k))
+                    .sum()
+            })
             .collect()
     }
 
@@ -300,6 +326,43 @@ mod tests {
                     let bits = |v: &[Real]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
                     assert_eq!(bits(&f), bits(&want), "{nx}x{nz} {loc:?} {case:?}");
                 }
+            }
+        }
+    }
+
+    #[test]
+    fn interpolation_through_the_smoothing_gives_the_bits_of_smoothing_the_whole_field() {
+        for (nx, nz, dx) in [(40, 12, 0.005), (9, 4, 0.001)] {
+            let c = GridCoupling::new(MacGrid { nx, nz, dx, dz: dx }, 0.003, 0.003);
+            let (w, h) = (nx as Real * dx, nz as Real * dx);
+            for loc in [Location::Cell, Location::UFace, Location::WFace] {
+                let (ni, nj) = c.grid.nodes(loc);
+                // A field with structure in both directions, and points inside, on and beyond
+                // the walls.
+                let f: Vec<Real> = (0..ni * nj)
+                    .map(|k| ((k % ni) as Real * 0.37).sin() * (1.0 + (k / ni) as Real).ln())
+                    .collect();
+                let pts: Vec<Vector> = (0..97)
+                    .map(|k| {
+                        let t = k as Real / 96.0;
+                        crate::math::vector(
+                            -0.1 * w + 1.2 * w * t,
+                            h * (0.5 + 0.6 * (7.0 * t).sin()),
+                        )
+                    })
+                    .collect();
+                let mut g = f.clone();
+                smooth_everywhere(&c, loc, &mut g);
+                let want: Vec<u64> = pts
+                    .iter()
+                    .map(|&p| c.interpolate(loc, &g, p).to_bits())
+                    .collect();
+                let got: Vec<u64> = c
+                    .interpolate_smoothed(loc, &f, &pts)
+                    .iter()
+                    .map(|v| v.to_bits())
+                    .collect();
+                assert_eq!(got, want, "{nx}x{nz} {loc:?}");
             }
         }
     }

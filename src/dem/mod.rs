@@ -1128,7 +1128,7 @@ impl Law {
                 normal_speed: v.dot(&nrm),
                 tangential_speed: v.dot(&tan),
             };
-            let sm = g.mass[i].sqrt();
+            let sm = g.step[i].sqrt_mass;
             if let Some((fnrm, ftan)) =
                 self.law(sm)
                     .evaluate(kin, &mut shear[l], self.dt, !touching[l])
@@ -1173,8 +1173,9 @@ struct GrainConstants<'a> {
 
 /// The factors of one grain's update that depend only on its mass and size, Δt and the medium,
 /// computed once instead of at every step (each is the same expression, so the same bits, as in the
-/// update). Divisions are the slowest arithmetic of the step (the divider also serves the square
-/// roots), and three of a submerged grain's four are here.
+/// update). Divisions and square roots are the slowest arithmetic of the step (one divider serves
+/// both): three of a submerged grain's four divisions are here, and the square root of its mass
+/// that each of its wall contacts needs.
 #[derive(Debug, Clone, Copy)]
 struct StepConstants {
     /// Weight `m g_z` (N).
@@ -1187,6 +1188,8 @@ struct StepConstants {
     added_share: Real,
     /// The drag's constant factors.
     drag: DragConstants,
+    /// `sqrt(m)`, the wall contacts' sqrt(m_eff) (a wall's mass is infinite).
+    sqrt_mass: Real,
 }
 
 impl StepConstants {
@@ -1213,6 +1216,7 @@ impl StepConstants {
             wet_dt_over_mass: dt / wet_mass,
             added_share: added / wet_mass,
             drag,
+            sqrt_mass: mass.sqrt(),
         }
     }
 }
@@ -1221,38 +1225,62 @@ impl Integrator<'_> {
     /// Symplectic Euler for the grains of `out`, stopping at the first that fails a check.
     fn grains(&self, g: &GrainConstants<'_>, out: GrainChunk<'_>) -> Result<(), DemError> {
         let (dt, gz, step, time) = (self.dt, self.gz, self.step, self.time);
-        for o in 0..out.position.len() {
-            let i = out.first + o;
-            let k = &g.step[i];
-            let mut f = out.force[o];
-            out.contact_impulse_z[o] += f.y * dt;
+        // Every array cut to this chunk's n grains, so that the loop indexes them without checks.
+        let n = out.position.len();
+        let span = out.first..out.first + n;
+        let (id, radius, inertia0) = (
+            &g.id[span.clone()],
+            &g.radius[span.clone()],
+            &g.inertia[span.clone()],
+        );
+        let (volume, external_torque, constants) = (
+            &g.volume[span.clone()],
+            &g.external_torque[span.clone()],
+            &g.step[span.clone()],
+        );
+        let samples = match self.fluid {
+            FluidInput::Still => None,
+            FluidInput::Samples(s) => Some((&s.velocity[span.clone()], &s.density[span])),
+        };
+        let (force, torque) = (&out.force[..n], &out.torque[..n]);
+        let (position, velocity, omega) = (
+            &mut out.position[..n],
+            &mut out.velocity[..n],
+            &mut out.omega[..n],
+        );
+        let (fluid_impulse, contact_impulse_z) =
+            (&mut out.fluid_impulse[..n], &mut out.contact_impulse_z[..n]);
+        for o in 0..n {
+            let k = &constants[o];
+            let mut f = force[o];
+            contact_impulse_z[o] += f.y * dt;
             let mut dt_over_mass = k.dt_over_mass;
-            let mut inertia = g.inertia[i];
+            let mut inertia = inertia0[o];
             f.y += k.weight;
             if let Medium::Water(w) = self.medium {
-                if out.position[o].y <= w.surface {
-                    let (uf, rho) = match self.fluid {
-                        FluidInput::Still => (Vector::zeros(), w.density),
-                        FluidInput::Samples(s) => (s.velocity[i], s.density[i]),
+                if position[o].y <= w.surface {
+                    let (uf, rho) = match samples {
+                        None => (Vector::zeros(), w.density),
+                        Some((u, d)) => (u[o], d[o]),
                     };
-                    let rel = out.velocity[o] - uf;
-                    let drag = k.drag.force(w, 2.0 * g.radius[i], rel);
+                    let rel = velocity[o] - uf;
+                    let drag = k.drag.force(w, 2.0 * radius[o], rel);
                     f += drag;
                     let rho_b = if w.mixture_buoyancy { rho } else { w.density };
-                    f.y -= rho_b * g.volume[i] * gz;
+                    f.y -= rho_b * volume[o] * gz;
                     dt_over_mass = k.wet_dt_over_mass;
                     inertia *= 1.0 + w.added_inertia_coefficient;
                     // Fluid impulse of the step: drag plus the added-mass force −m' a, a = f/(m + m').
-                    out.fluid_impulse[o] += (drag - f * k.added_share) * dt;
+                    fluid_impulse[o] += (drag - f * k.added_share) * dt;
                 }
             }
-            let v = out.velocity[o] + f * dt_over_mass;
-            let om = out.omega[o] + (out.torque[o] + g.external_torque[i]) * dt / inertia;
+            let v = velocity[o] + f * dt_over_mass;
+            let om = omega[o] + (torque[o] + external_torque[o]) * dt / inertia;
             let dx = v * dt;
             let moved2 = dx.norm_squared();
-            let r = g.radius[i];
+            let r = radius[o];
             if moved2 >= r * r || moved2.is_nan() {
-                let id = g.id[i];
+                let id = id[o];
                 if !moved2.is_finite() {
                     return Err(DemError::NonFinite {
                         step,
@@ -1273,13 +1301,13 @@ impl Integrator<'_> {
                 return Err(DemError::NonFinite {
                     step,
                     time,
-                    id: g.id[i],
+                    id: id[o],
                     what: "angular velocity",
                 });
             }
-            out.velocity[o] = v;
-            out.omega[o] = om;
-            out.position[o] += dx;
+            velocity[o] = v;
+            omega[o] = om;
+            position[o] += dx;
         }
         Ok(())
     }

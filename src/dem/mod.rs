@@ -1333,6 +1333,48 @@ mod tests {
         w.digest()
     }
 
+    /// Grains of the bench bed's law in a row far apart (no contacts, no walls); grains `out`
+    /// start just inside the domain's left edge moving out of it.
+    fn leaving(n: usize, out: &[usize], threads: usize) -> Result<(), super::DemError> {
+        use crate::math::vector;
+        let base = bench_bed::hex_bed(2, 2, 1).expect("bed");
+        let mut g = super::grain_set::GrainSet::new();
+        for k in 0..n {
+            g.push(vector(2.0 + 2.0 * k as crate::math::Real, 10.0), 1.0, 1.5);
+        }
+        for (h, &k) in out.iter().enumerate() {
+            g.position[k] = vector(-0.95, 10.0 + 2.0 * h as crate::math::Real);
+            g.velocity[k] = vector(-10.0, 0.0);
+        }
+        let mut p = *base.parameters();
+        p.domain = Some((
+            vector(-1.0, -100.0),
+            vector(4.0 * n as crate::math::Real, 100.0),
+        ));
+        let mut w = super::DemWorld::new(g, super::wall::WallSet::default(), p).expect("world");
+        w.set_workers(crate::threads::workers(Some(threads)).expect("workers"));
+        w.steps(1000, FluidInput::Still)
+    }
+
+    #[test]
+    fn a_grain_leaving_the_domain_stops_the_run_naming_the_first_in_index_order() {
+        // One chunk on one thread, and several chunks on two (the escape is found in the last).
+        for (n, threads) in [(5, 1), (3 * super::GRAIN_CHUNK, 2)] {
+            let (a, b) = (n - 2, n - 1);
+            match leaving(n, &[b, a], threads) {
+                Err(super::DemError::Escaped { id, x, step, .. }) => {
+                    assert_eq!(id as usize, a, "{n} grains");
+                    assert!(x < -1.0, "{x}");
+                    // 0.05 at 10 per unit time with Δt = 1e-4: out in the 50th step (index 49
+                    // or 50, as the position's round-off falls).
+                    assert!((49..=50).contains(&step), "{n} grains: step {step}");
+                }
+                other => panic!("{n} grains: {other:?}"),
+            }
+        }
+        assert!(leaving(5, &[], 1).is_ok(), "no grain leaves");
+    }
+
     #[test]
     fn pair_stage_gives_the_same_bits_with_the_widest_and_the_baseline_instructions() {
         for rolling in [false, true] {

@@ -34,24 +34,25 @@ fn scenario_show_prints_a_file_that_check_accepts() {
     );
 }
 
-#[test]
-fn run_writes_a_consistent_summary() {
-    let d = tmp("run");
-    let f = d.join("small.toml");
+/// Runs a 60-grain scenario that ends at `end_time` in one process, with the flags `extra`, into
+/// `d/name`; returns the output folder and its summary.
+fn run_small(
+    d: &std::path::Path,
+    name: &str,
+    end_time: f64,
+    extra: &[&str],
+) -> (std::path::PathBuf, serde_json::Value) {
+    let f = d.join(format!("{name}.toml"));
     std::fs::write(
         &f,
-        "name = \"small\"\n[grains]\ncount = 60\n[run]\nend_time = 0.6\n",
+        format!("name = \"small\"\n[grains]\ncount = 60\n[run]\nend_time = {end_time}\n"),
     )
     .unwrap();
-    let out_dir = d.join("out");
+    let out_dir = d.join(name);
     let out = dumpsim()
-        .args([
-            "run",
-            "--in-process",
-            "--quiet",
-            "--no-record",
-            "--scenario",
-        ])
+        .args(["run", "--in-process", "--quiet", "--no-record"])
+        .args(extra)
+        .arg("--scenario")
         .arg(&f)
         .arg("--out")
         .arg(&out_dir)
@@ -63,7 +64,12 @@ fn run_writes_a_consistent_summary() {
         String::from_utf8_lossy(&out.stderr)
     );
     let text = std::fs::read_to_string(out_dir.join("summary.json")).unwrap();
-    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    (out_dir, serde_json::from_str(&text).unwrap())
+}
+
+#[test]
+fn run_writes_a_consistent_summary() {
+    let (out_dir, v) = run_small(&tmp("run"), "out", 0.6, &[]);
     let o = &v["outcome"]["dump"];
     assert_eq!(o["grains"], 60);
     let widths = &o["deposit"]["widths"];
@@ -135,42 +141,18 @@ fn bad_input_is_a_message_not_a_panic() {
 #[test]
 fn exchange_flag_changes_the_run_it_names() {
     let d = tmp("exchange");
-    let f = d.join("small.toml");
-    std::fs::write(
-        &f,
-        "name = \"small\"\n[grains]\ncount = 60\n[run]\nend_time = 0.3\n",
-    )
-    .unwrap();
     let run = |exchange: &str| {
-        let out_dir = d.join(exchange);
-        let out = dumpsim()
-            .args([
-                "run",
-                "--in-process",
-                "--quiet",
-                "--no-record",
-                "--no-snapshots",
-                "--exchange",
-                exchange,
-                "--scenario",
-            ])
-            .arg(&f)
-            .arg("--out")
-            .arg(&out_dir)
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
+        let (out_dir, v) = run_small(
+            &d,
+            exchange,
+            0.3,
+            &["--no-snapshots", "--exchange", exchange],
         );
         let toml = std::fs::read_to_string(out_dir.join("scenario.toml")).unwrap();
         assert!(
             toml.contains(&format!("exchange = \"{exchange}\"")),
             "{toml}"
         );
-        let text = std::fs::read_to_string(out_dir.join("summary.json")).unwrap();
-        let v: serde_json::Value = serde_json::from_str(&text).unwrap();
         v["outcome"]["fluid_digest"].as_str().unwrap().to_string()
     };
     assert_ne!(run("serial"), run("parallel"));

@@ -1352,13 +1352,30 @@ mod tests {
             vector(4.0 * n as crate::math::Real, 100.0),
         ));
         let mut w = super::DemWorld::new(g, super::wall::WallSet::default(), p).expect("world");
-        w.set_workers(crate::threads::workers(Some(threads)).expect("workers"));
+        if threads > 1 {
+            w.set_workers(std::sync::Arc::new(SerialAsMany(threads)));
+        }
         w.steps(1000, FluidInput::Still)
+    }
+
+    /// Workers that report `n` threads but run the jobs one after the other here: the chunked
+    /// path of the stages, without threads in the physics core.
+    #[derive(Debug)]
+    struct SerialAsMany(usize);
+
+    impl crate::work::Workers for SerialAsMany {
+        fn count(&self) -> usize {
+            self.0
+        }
+        fn run<'a>(&self, jobs: Vec<crate::work::Job<'a>>) {
+            jobs.into_iter().for_each(|j| j());
+        }
     }
 
     #[test]
     fn a_grain_leaving_the_domain_stops_the_run_naming_the_first_in_index_order() {
-        // One chunk on one thread, and several chunks on two (the escape is found in the last).
+        // One chunk on one thread, and several chunks as for two threads (the escape is in the
+        // last chunk).
         for (n, threads) in [(5, 1), (3 * super::GRAIN_CHUNK, 2)] {
             let (a, b) = (n - 2, n - 1);
             match leaving(n, &[b, a], threads) {

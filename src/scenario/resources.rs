@@ -5,8 +5,9 @@
 //! The memory figures are estimates from the solvers' arrays: about 30 arrays of `f64` per fluid
 //! cell (velocities, densities, forcing, the projection's scratch, the multigrid levels — 4/3 of the
 //! finest —, the coupling transfers and the recorded field), and about 600 bytes per grain (state,
-//! neighbour list with contact history and the reaction jobs' arrays: 409 bytes a grain measured at a
-//! million grains, plus the exchanged messages).
+//! the integration's per-grain constants, neighbour list with contact history and the reaction
+//! jobs' arrays: 468 bytes a grain measured at a million grains on two threads, plus the exchanged
+//! messages).
 
 use super::Scenario;
 use crate::math::Real;

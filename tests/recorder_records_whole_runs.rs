@@ -190,8 +190,10 @@ fn the_recorder_node_records_the_multi_process_run_as_the_in_process_run() {
 fn the_recorder_node_puts_steps_sent_in_parts_back_together() {
     let text = &common::two_part_load("rec-parts", Some(0.03));
     let dds = recorder_node_records_what_the_in_process_run_records("parts", text, 89);
-    // The run went in parts: its recorder offered the parted topics' QoS (keep-last 512,
-    // manual-by-topic liveliness), which the nodes use exactly when they send parts.
+    // The run was in the parted mode: its recorder offered the parted topics' QoS (keep-last 512,
+    // manual-by-topic liveliness). In that mode a step of more than PART_GRAINS grains goes in
+    // parts, and the load has more (asserted at compile time in `common::two_part_load`), so the
+    // comparison above was made on steps put back together from parts.
     let bytes = std::fs::read(&dds).unwrap();
     let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
     let ch = summary

@@ -40,11 +40,8 @@ pub enum BenchWhich {
         /// and split the wall time into DEM, fluid, exchange, fill and other (start-up, discovery).
         #[arg(long)]
         nodes: bool,
-        /// Override the coupling mode.
-        #[arg(long, value_parser = crate::cli::common::choice::<dumpsim::scenario::CouplingMode>())]
-        coupling: Option<dumpsim::scenario::CouplingMode>,
-        #[arg(long, help = crate::cli::common::EXCHANGE_HELP, value_parser = crate::cli::common::choice::<dumpsim::scenario::Exchange>())]
-        exchange: Option<dumpsim::scenario::Exchange>,
+        #[command(flatten)]
+        overrides: crate::cli::common::Overrides,
         /// Threads of the solvers (default: every core).
         #[arg(long)]
         threads: Option<usize>,
@@ -170,11 +167,10 @@ pub fn bench(which: BenchWhich) -> anyhow::Result<()> {
             depths,
             scenario,
             nodes,
-            coupling,
-            exchange,
+            overrides,
             threads,
         } => {
-            let s = crate::cli::common::load_scenario_with(scenario.as_ref(), coupling, exchange)?;
+            let s = crate::cli::common::load_scenario(scenario.as_ref(), &overrides)?;
             let depths = if depths.is_empty() {
                 vec![s.water.depth]
             } else {
@@ -315,7 +311,7 @@ fn bench_tank(
             self.0 = Some(fluid.clone());
         }
     }
-    let mut s = crate::cli::common::load_scenario(None, None)?;
+    let mut s = crate::cli::common::load_scenario(None, &Default::default())?;
     s.water.depth = depth;
     s.run.end_time = at;
     s.coupling.interval = s.coupling.interval.min(at);

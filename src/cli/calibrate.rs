@@ -72,7 +72,7 @@ fn draw_heap(dir: &std::path::Path, mu_r: f64, s: &dumpsim::scenario::Scenario, 
 
 pub fn calibrate(what: CalibrateWhat) -> anyhow::Result<()> {
     let CalibrateWhat::Repose(args) = what;
-    let base = load_scenario(args.scenario.as_ref(), None)?;
+    let base = load_scenario(args.scenario.as_ref(), &Default::default())?;
     anyhow::ensure!(
         !args.rolling_friction.is_empty(),
         "--rolling-friction needs at least one value"

@@ -280,7 +280,7 @@ pub fn replay_node(a: ReplayNodeArgs) -> anyhow::Result<()> {
 /// `dumpsim check-fluid-node`.
 pub fn check(a: CheckArgs) -> anyhow::Result<()> {
     anyhow::ensure!(a.end_time > 0.0, "--end-time must be positive");
-    let mut s = crate::cli::common::load_scenario(a.scenario.as_ref(), None)?;
+    let mut s = crate::cli::common::load_scenario(a.scenario.as_ref(), &Default::default())?;
     s.run.end_time = s.run.end_time.min(a.end_time);
     let config = config(
         &a.namespace,

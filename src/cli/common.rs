@@ -3,7 +3,7 @@
 //! that maps a flag onto a scenario choice.
 
 use dumpsim::cosim::driver::Clock;
-use dumpsim::scenario::{Choice, CouplingMode, Scenario};
+use dumpsim::scenario::{Choice, CouplingMode, Exchange, Scenario};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 use std::process::Command;
@@ -41,35 +41,35 @@ pub fn choice<T: Choice + Clone + Send + Sync>() -> impl clap::builder::TypedVal
         .try_map(|s: String| T::parse(&s))
 }
 
-/// Loads the scenario named on the command line (or the embedded default) and applies overrides.
-pub fn load_scenario(
-    path: Option<&PathBuf>,
-    mode: Option<CouplingMode>,
-) -> anyhow::Result<Scenario> {
-    load_scenario_with(path, mode, None)
+/// The scenario's coupling choices as flags (`run`, `sweep`, `bench dump`).
+#[derive(Debug, Clone, Copy, Default, clap::Args)]
+pub struct Overrides {
+    /// Override the scenario's coupling mode: `momentum` (default: the consistent two-way exchange),
+    /// `density` (the paper's model: the mixture density drives the flow), `none` (still water).
+    #[arg(long, value_parser = choice::<CouplingMode>())]
+    pub coupling: Option<CouplingMode>,
+    /// Override the scenario's exchange: `serial` (the default: the fluid advances with the grains
+    /// of the end of each interval) or `parallel` (both advance at once, the fluid one interval
+    /// late: at 50 cm depth the node run takes about half the time, but the deposits come out
+    /// wider, at 30 cm by about 10 %; see the README).
+    #[arg(long, value_parser = choice::<Exchange>())]
+    pub exchange: Option<Exchange>,
 }
 
-/// [`load_scenario`] with the exchange overridden as well.
-pub fn load_scenario_with(
-    path: Option<&PathBuf>,
-    mode: Option<CouplingMode>,
-    exchange: Option<dumpsim::scenario::Exchange>,
-) -> anyhow::Result<Scenario> {
+/// Loads the scenario named on the command line (or the embedded default) and applies overrides.
+pub fn load_scenario(path: Option<&PathBuf>, o: &Overrides) -> anyhow::Result<Scenario> {
     let mut s = match path {
         Some(p) => Scenario::from_file(p)?,
         None => Scenario::default(),
     };
-    if let Some(m) = mode {
+    if let Some(m) = o.coupling {
         s.coupling.mode = m;
     }
-    if let Some(e) = exchange {
+    if let Some(e) = o.exchange {
         s.coupling.exchange = e;
     }
     Ok(s)
 }
-
-/// The help of every `--exchange` flag.
-pub const EXCHANGE_HELP: &str = "Override the scenario's exchange: `serial` (the default: the fluid advances with the grains of the end of each interval) or `parallel` (both advance at once, the fluid one interval late: at 50 cm depth the node run takes about half the time, but the deposits come out wider, at 30 cm by about 10 %; see the README)";
 
 /// UTC `YYYYmmdd-HHMMSS` from the system clock.
 pub fn utc_stamp() -> String {

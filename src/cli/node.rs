@@ -108,7 +108,7 @@ fn write(out: &Option<PathBuf>, name: &str, json: String) -> anyhow::Result<()> 
 pub fn node(kind: NodeKind) -> anyhow::Result<()> {
     match kind {
         NodeKind::Dem(a) => {
-            let s = load_scenario(a.scenario.as_ref(), None)?;
+            let s = load_scenario(a.scenario.as_ref(), &Default::default())?;
             crate::cli::limits::check(&s, a.max_memory)?;
             let c = config(&a)?;
             tracing::info!(domain = c.domain, namespace = %c.namespace, discovery = ?c.discovery, "DEM node");
@@ -151,7 +151,7 @@ pub fn node(kind: NodeKind) -> anyhow::Result<()> {
             write(&a.out, "dem.json", serde_json::to_string_pretty(&o)?)
         }
         NodeKind::Fluid(a) => {
-            let s = load_scenario(a.scenario.as_ref(), None)?;
+            let s = load_scenario(a.scenario.as_ref(), &Default::default())?;
             crate::cli::limits::check(&s, a.max_memory)?;
             let c = config(&a)?;
             tracing::info!(domain = c.domain, namespace = %c.namespace, discovery = ?c.discovery, "fluid node");
@@ -188,7 +188,7 @@ pub fn node(kind: NodeKind) -> anyhow::Result<()> {
         }
         NodeKind::Recorder(r) => {
             let a = &r.node;
-            let s = load_scenario(a.scenario.as_ref(), None)?;
+            let s = load_scenario(a.scenario.as_ref(), &Default::default())?;
             let c = config(a)?;
             let path = r
                 .output

@@ -1,6 +1,6 @@
 //! `dumpsim run`: the main job.
 
-use crate::cli::common::{bar, choice, load_scenario_with, utc_stamp, WallClock};
+use crate::cli::common::{bar, choice, load_scenario, utc_stamp, WallClock};
 use anyhow::Context;
 use clap::Args;
 use dumpsim::cosim::driver::{
@@ -30,12 +30,8 @@ pub struct RunArgs {
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
-    /// Override the scenario's coupling mode: `momentum` (default: the consistent two-way exchange),
-    /// `density` (the paper's model: the mixture density drives the flow), `none` (still water).
-    #[arg(long, value_parser = choice::<CouplingMode>())]
-    coupling: Option<CouplingMode>,
-    #[arg(long, help = crate::cli::common::EXCHANGE_HELP, value_parser = choice::<dumpsim::scenario::Exchange>())]
-    exchange: Option<dumpsim::scenario::Exchange>,
+    #[command(flatten)]
+    overrides: crate::cli::common::Overrides,
     /// Times after the release (s) at which to draw grains and flow arrows (comma-separated).
     #[arg(long, value_delimiter = ',', default_value = "0.1,0.3,1.0")]
     snapshots: Vec<f64>,
@@ -251,7 +247,7 @@ pub fn run(mut args: RunArgs) -> anyhow::Result<()> {
     if args.no_snapshots {
         args.snapshots.clear();
     }
-    let mut scenario = load_scenario_with(args.scenario.as_ref(), args.coupling, args.exchange)?;
+    let mut scenario = load_scenario(args.scenario.as_ref(), &args.overrides)?;
     if args.in_process && args.fluid == FluidModel::Still {
         scenario.coupling.mode = CouplingMode::None;
     }

@@ -1,6 +1,6 @@
 //! `dumpsim sweep`: the dump over a list of water depths, beside the paper's Table 1.
 
-use crate::cli::common::{bar, choice, load_scenario_with, utc_stamp, WallClock};
+use crate::cli::common::{bar, load_scenario, utc_stamp, WallClock};
 use crate::cli::jobs::parallel;
 use anyhow::Context;
 use clap::Args;
@@ -8,7 +8,6 @@ use dumpsim::analysis::mean_sd;
 use dumpsim::cosim::driver::{run_coupled, Clock, CoupledOutcome, Quiet};
 use dumpsim::report::ProfilePanel;
 use dumpsim::scenario::barge::EndReason;
-use dumpsim::scenario::CouplingMode;
 use std::path::PathBuf;
 
 /// Options of `dumpsim sweep`.
@@ -20,11 +19,8 @@ pub struct SweepArgs {
     /// Water depths (m), comma-separated.
     #[arg(long, value_delimiter = ',', default_value = "0.10,0.30,0.50")]
     depths: Vec<f64>,
-    /// Override the coupling mode.
-    #[arg(long, value_parser = choice::<CouplingMode>())]
-    coupling: Option<CouplingMode>,
-    #[arg(long, help = crate::cli::common::EXCHANGE_HELP, value_parser = choice::<dumpsim::scenario::Exchange>())]
-    exchange: Option<dumpsim::scenario::Exchange>,
+    #[command(flatten)]
+    overrides: crate::cli::common::Overrides,
     /// Grain seeds per depth (the scenario's seed and the next ones): one seed is one sample of a
     /// chaotic flow, so widths are given as mean ± standard deviation over them.
     #[arg(long, default_value_t = 4)]
@@ -48,7 +44,7 @@ pub const TABLE1: [(f64, f64, Option<f64>); 3] = [
 ];
 
 pub fn sweep(args: SweepArgs) -> anyhow::Result<()> {
-    let base = load_scenario_with(args.scenario.as_ref(), args.coupling, args.exchange)?;
+    let base = load_scenario(args.scenario.as_ref(), &args.overrides)?;
     anyhow::ensure!(!args.depths.is_empty(), "--depths needs at least one depth");
     anyhow::ensure!(args.seeds >= 1, "--seeds must be at least 1");
     let mut scenarios = vec![];

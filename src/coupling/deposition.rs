@@ -65,6 +65,18 @@ fn mirror(i: isize, n: usize) -> usize {
     }
 }
 
+/// `Σ_k w_k v(mirror(c + k − m))` over the tent `w` of half-width m (k ascending): the smoothing
+/// along one axis of `n` nodes at node `c`, reading the values through `v`.
+#[inline(always)]
+fn tent_sum(w: &[Real], c: usize, n: usize, v: impl Fn(usize) -> Real) -> Real {
+    let m = (w.len() / 2) as isize;
+    let mut s = 0.0;
+    for (k, wk) in w.iter().enumerate() {
+        s += wk * v(mirror(c as isize + k as isize - m, n));
+    }
+    s
+}
+
 /// The smallest box `(i0, i1, j0, j1)` (inclusive) holding every node of `f` that is not ±0
 /// (NaNs included), or `None` when there is none.
 fn nonzero_box(f: &[Real], ni: usize, nj: usize) -> Option<(usize, usize, usize, usize)> {
@@ -129,22 +141,14 @@ impl GridCoupling {
         let wx = tent(mx);
         for j in j0..=j1 {
             for i in xi0..=xi1 {
-                let mut s = 0.0;
-                for (k, w) in wx.iter().enumerate() {
-                    s += w * f[j * ni + mirror(i as isize + k as isize - mx as isize, ni)];
-                }
-                tmp[j * ni + i] = s;
+                tmp[j * ni + i] = tent_sum(&wx, i, ni, |c| f[j * ni + c]);
             }
         }
         f.fill(0.0);
         let wz = tent(mz);
         for j in zj0..=zj1 {
             for i in xi0..=xi1 {
-                let mut s = 0.0;
-                for (k, w) in wz.iter().enumerate() {
-                    s += w * tmp[mirror(j as isize + k as isize - mz as isize, nj) * ni + i];
-                }
-                f[j * ni + i] = s;
+                f[j * ni + i] = tent_sum(&wz, j, nj, |r| tmp[r * ni + i]);
             }
         }
     }
@@ -185,22 +189,10 @@ impl GridCoupling {
     /// number of points instead of the size of the grid.
     pub fn interpolate_smoothed(&self, loc: Location, f: &[Real], points: &[Vector]) -> Vec<Real> {
         let (ni, nj) = self.grid.nodes(loc);
-        let (mx, mz) = (self.half_width_x as isize, self.half_width_z as isize);
         let (wx, wz) = (tent(self.half_width_x), tent(self.half_width_z));
-        let along_x = |j: usize, i: usize| {
-            let mut s = 0.0;
-            for (k, w) in wx.iter().enumerate() {
-                s += w * f[j * ni + mirror(i as isize + k as isize - mx, ni)];
-            }
-            s
-        };
         let smoothed = |node: usize| {
             let (j, i) = (node / ni, node % ni);
-            let mut s = 0.0;
-            for (k, w) in wz.iter().enumerate() {
-                s += w * along_x(mirror(j as isize + k as isize - mz, nj), i);
-            }
-            s
+            tent_sum(&wz, j, nj, |r| tent_sum(&wx, i, ni, |c| f[r * ni + c]))
         };
         points
             .iter()

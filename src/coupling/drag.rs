@@ -136,16 +136,9 @@ pub fn stokes_term(d: Real, nu: Real) -> Real {
     24.0 * nu / d
 }
 
-/// Drag force on a submerged grain: `−½ C_D A ρw |u'| u'`.
-#[inline(always)]
-pub fn drag_force(w: &WaterParameters, diameter: Real, area: Real, rel: Vector) -> Vector {
-    let grain = DragConstants::new(w, diameter, area);
-    grain.force(w, diameter, rel)
-}
-
-/// The factors of one grain's drag that do not depend on its motion: `½ A ρw` and `24ν/d`, computed
-/// once so that a step pays only for what the relative velocity changes (the same bits as
-/// [`drag_force`]).
+/// The drag on a submerged grain, `−½ C_D A ρw |u'| u'` ([`DragConstants::force`]), with the
+/// factors that do not depend on its motion, `½ A ρw` and `24ν/d`, computed once so that a step
+/// pays only for what the relative velocity changes.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DragConstants {
     /// `½ A ρw` (kg/m).

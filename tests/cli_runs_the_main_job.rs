@@ -157,3 +157,49 @@ fn exchange_flag_changes_the_run_it_names() {
     };
     assert_ne!(run("serial"), run("parallel"));
 }
+
+/// `bench fluid --tank` times the tank at the cavity's tolerance and at the scenario's, and at the
+/// scenario's it also gives the ratio to the cavity solved to that same tolerance; the tighter
+/// tolerance takes at least as many iterations, and the dump's flow at 0.3 s needs some.
+#[test]
+fn bench_fluid_tank_compares_both_tolerances_with_the_cavity_at_each() {
+    let out = dumpsim()
+        .args([
+            "bench",
+            "fluid",
+            "--cells",
+            "32",
+            "--steps",
+            "2",
+            "--tank",
+            "0.1",
+            "--at",
+            "0.3",
+            "--intervals",
+            "2",
+        ])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{text}");
+    for tol in ["1e-8", "1e-10"] {
+        assert!(
+            text.contains(&format!("pressure to relative residual {tol}")),
+            "no cavity at {tol}: {text}"
+        );
+    }
+    let iterations = |label: &str| -> f64 {
+        let line = text
+            .lines()
+            .find(|l| l.contains(label))
+            .unwrap_or_else(|| panic!("no line with {label}: {text}"));
+        let (_, rest) = line.split_once("cell-steps/s (").unwrap();
+        rest.split_whitespace().next().unwrap().parse().unwrap()
+    };
+    let (loose, tight) = (
+        iterations("at the cavity's tolerance 1e-8"),
+        iterations("at the scenario's tolerance 1e-10"),
+    );
+    assert!(loose > 0.0 && tight >= loose, "{text}");
+    assert!(text.contains("the cavity at 1e-10 / tank = "), "{text}");
+}

@@ -83,7 +83,9 @@ pub enum BenchWhich {
         tolerance: f64,
         /// Also time the tank grid of the default dump at these water depths (m, comma-separated),
         /// under the dump's own flow: the coupled dump is run to `--at`, then the fluid is stepped
-        /// alone with the grains' forcing of that moment held.
+        /// alone with the grains' forcing of that moment held. Each tank is timed at `--tolerance`
+        /// and at the scenario's tolerance, and the cavity is timed at both too, so each tank
+        /// figure has a cavity figure of the same solve beside it.
         #[arg(long, value_delimiter = ',')]
         tank: Vec<f64>,
         /// Time after the release at which the tank's flow is taken (s).
@@ -197,8 +199,19 @@ pub fn bench(which: BenchWhich) -> anyhow::Result<()> {
             intervals,
         } => {
             let cavity = bench_fluid(cells, steps, tolerance)?;
+            // The tanks are timed at the scenario's tolerance too: the cavity at that tolerance
+            // gives the ratio of the same solve on the two grids.
+            let scenario_tol = crate::cli::common::load_scenario(None, &Default::default())?
+                .fluid
+                .pressure_tolerance;
+            let cavity_at_scenario = if tank.is_empty() || scenario_tol == tolerance {
+                cavity
+            } else {
+                bench_fluid(cells, steps, scenario_tol)?
+            };
+            let cavity = [(tolerance, cavity), (scenario_tol, cavity_at_scenario)];
             for depth in tank {
-                bench_tank(depth, at, intervals, tolerance, cavity)?;
+                bench_tank(depth, at, intervals, cavity)?;
             }
             Ok(())
         }
@@ -290,14 +303,10 @@ fn bench_fluid(cells: usize, steps: u64, tolerance: f64) -> anyhow::Result<f64> 
 }
 
 /// The fluid of the default dump at water depth `depth`, taken `at` seconds after the release and
-/// stepped alone for `intervals` coupling intervals with the grains' forcing of that moment held.
-fn bench_tank(
-    depth: f64,
-    at: f64,
-    intervals: u64,
-    tolerance: f64,
-    cavity_rate: f64,
-) -> anyhow::Result<()> {
+/// stepped alone for `intervals` coupling intervals with the grains' forcing of that moment held,
+/// at the cavity's tolerance and at the scenario's (`cavity`: each tolerance with the cavity's
+/// cell-steps per second at it; the first is the cavity's own).
+fn bench_tank(depth: f64, at: f64, intervals: u64, cavity: [(f64, f64); 2]) -> anyhow::Result<()> {
     use dumpsim::cosim::driver::{run_coupled, DemSide, NoClock, Observer};
     use dumpsim::cosim::fluid_side::FluidSide;
     anyhow::ensure!(
@@ -327,9 +336,10 @@ fn bench_tank(
         start.fluid.multigrid_depth(),
         start.fluid.coarsest_cells(),
     );
-    for (label, tol) in [
-        ("the cavity's tolerance", tolerance),
-        ("the scenario's tolerance", start.fluid.params.tolerance),
+    let own = cavity[0];
+    for (label, (tol, same)) in [
+        ("the cavity's tolerance", cavity[0]),
+        ("the scenario's tolerance", cavity[1]),
     ] {
         let mut fluid = start.clone();
         fluid.fluid.params.tolerance = tol;
@@ -341,11 +351,17 @@ fn bench_tank(
         let secs = t.elapsed().as_secs_f64();
         let steps = fluid.fluid_steps - steps0;
         let rate = (nx * nz) as f64 * steps as f64 / secs;
+        let same_tolerance = if tol == own.0 {
+            String::new()
+        } else {
+            format!("; the cavity at {tol:.0e} / tank = {:.2}", same / rate)
+        };
         println!(
-            "  at {label} {tol:.0e}: {steps} steps in {secs:.3} s = {:.3} M cell-steps/s ({:.1} MGPCG iterations a step); cavity / tank = {:.2}",
+            "  at {label} {tol:.0e}: {steps} steps in {secs:.3} s = {:.3} M cell-steps/s ({:.1} MGPCG iterations a step); cavity ({:.0e}) / tank = {:.2}{same_tolerance}",
             rate / 1e6,
             (fluid.pressure_iterations - iters0) as f64 / steps.max(1) as f64,
-            cavity_rate / rate
+            own.0,
+            own.1 / rate
         );
     }
     Ok(())

@@ -205,6 +205,25 @@ pub struct CloudSample {
     pub spread: Real,
     /// Grain kinetic energy (J).
     pub kinetic_energy: Real,
+    /// Grains slower than the scenario's rest speed (`run.rest_speed`) at this instant.
+    #[serde(default)]
+    pub resting: usize,
+}
+
+/// The time from which at least `fraction` of the `grains` rest in every later sample of `series`
+/// (the first sample of the last unbroken run of such samples); `None` if the last sample has fewer.
+/// A dump whose last grains are carried by the flow long after the deposit has formed rests late by
+/// the run's rule (every grain), while this time says when the deposit stopped changing.
+pub fn resting_from(series: &[CloudSample], grains: usize, fraction: Real) -> Option<Real> {
+    let need = (fraction * grains as Real).ceil() as usize;
+    let mut from = None;
+    for s in series.iter().rev() {
+        if s.resting < need {
+            break;
+        }
+        from = Some(s.time);
+    }
+    from
 }
 
 /// Front height (5th percentile of z) and spread (5–95 % of x) of the given positions.
@@ -271,5 +290,34 @@ mod tests {
         assert!((d.widths.span95 - 1e300).abs() < 1e286);
         // A sane deposit keeps the bin it was given.
         assert_eq!(deposit(&g[..1], 1.0).bin_width, 1.0);
+    }
+
+    #[test]
+    fn resting_from_is_the_start_of_the_last_unbroken_run_of_samples_with_enough_grains_at_rest() {
+        let series = |resting: &[usize]| -> Vec<CloudSample> {
+            resting
+                .iter()
+                .enumerate()
+                .map(|(k, &r)| CloudSample {
+                    time: 0.5 * k as Real,
+                    released: 200,
+                    front_depth: 0.0,
+                    spread: 0.0,
+                    kinetic_energy: 0.0,
+                    resting: r,
+                })
+                .collect()
+        };
+        // 99 % of 200 grains is 198: reached at 1.0 s, lost at 1.5 s (a grain picked up again),
+        // reached again from 2.0 s on.
+        let s = series(&[0, 150, 198, 197, 199, 200, 198]);
+        assert_eq!(resting_from(&s, 200, 0.99), Some(2.0));
+        // 99 % of 150 grains is 148.5, so 149 are needed; the last sample has 148.
+        assert_eq!(resting_from(&series(&[150, 149, 148]), 150, 0.99), None);
+        assert_eq!(
+            resting_from(&series(&[148, 149, 149]), 150, 0.99),
+            Some(0.5)
+        );
+        assert_eq!(resting_from(&[], 150, 0.99), None);
     }
 }

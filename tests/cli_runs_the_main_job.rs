@@ -83,6 +83,35 @@ fn run_writes_a_consistent_summary() {
         .contains("count = 60"));
 }
 
+/// A dump that ends by rest (every grain below `run.rest_speed` for `run.rest_duration`, checked on
+/// the largest speed) has every grain counted as resting in its last samples, and the summary's
+/// `resting_99` is where the last unbroken run of samples with 99 % of the grains resting begins.
+#[test]
+fn a_dump_ended_by_rest_counts_every_grain_resting_and_resting_99_starts_the_last_run() {
+    let (_, v) = run_small(&tmp("rest"), "out", 3.0, &["--no-snapshots"]);
+    let o = &v["outcome"]["dump"];
+    assert_eq!(o["ended_by"], "rest", "{o}");
+    let end = o["simulated_time"].as_f64().unwrap();
+    let series = o["series"].as_array().unwrap();
+    let resting = |s: &serde_json::Value| s["resting"].as_u64().unwrap();
+    let time = |s: &serde_json::Value| s["time"].as_f64().unwrap();
+    // The last rest_duration (0.1 s) of the run: every grain below the rest speed.
+    let tail: Vec<_> = series
+        .iter()
+        .filter(|s| time(s) > end - 0.1 + 1e-9)
+        .collect();
+    assert!(tail.len() >= 5, "{} samples in the last 0.1 s", tail.len());
+    assert!(tail.iter().all(|s| resting(s) == 60), "{tail:?}");
+    // 99 % of 60 grains is all 60: every sample from resting_99 on, and not the one before it.
+    let t99 = o["resting_99"].as_f64().unwrap();
+    assert!(t99 <= end, "resting_99 {t99} after the end {end}");
+    let k = series.iter().position(|s| time(s) == t99).unwrap();
+    assert!(series[k..].iter().all(|s| resting(s) == 60));
+    assert!(k == 0 || resting(&series[k - 1]) < 60);
+    // The grains settled in the barge count as resting before the release.
+    assert_eq!(resting(&series[0]), 60);
+}
+
 #[test]
 fn bad_input_is_a_message_not_a_panic() {
     let d = tmp("bad");
@@ -158,9 +187,10 @@ fn exchange_flag_changes_the_run_it_names() {
     assert_ne!(run("serial"), run("parallel"));
 }
 
-/// `bench fluid --tank` times the tank at the cavity's tolerance and at the scenario's, and at the
-/// scenario's it also gives the ratio to the cavity solved to that same tolerance; the tighter
-/// tolerance takes at least as many iterations, and the dump's flow at 0.3 s needs some.
+/// `bench fluid --tank` times the tank at the cavity's tolerance and at the scenario's, each beside
+/// a cavity solved to the same tolerance (and the scenario's also against the cavity's own); the
+/// tighter tolerance takes at least as many iterations on both grids, and the dump's flow at 0.3 s
+/// needs some.
 #[test]
 fn bench_fluid_tank_compares_both_tolerances_with_the_cavity_at_each() {
     let out = dumpsim()
@@ -182,24 +212,30 @@ fn bench_fluid_tank_compares_both_tolerances_with_the_cavity_at_each() {
         .unwrap();
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success(), "{text}");
-    for tol in ["1e-8", "1e-10"] {
-        assert!(
-            text.contains(&format!("pressure to relative residual {tol}")),
-            "no cavity at {tol}: {text}"
-        );
-    }
-    let iterations = |label: &str| -> f64 {
+    assert!(
+        text.contains("pressure to relative residual 1e-8"),
+        "no cavity: {text}"
+    );
+    // The tank's and the cavity's iterations a step on the line of `label`.
+    let iterations = |label: &str| -> (f64, f64) {
         let line = text
             .lines()
             .find(|l| l.contains(label))
             .unwrap_or_else(|| panic!("no line with {label}: {text}"));
-        let (_, rest) = line.split_once("cell-steps/s (").unwrap();
-        rest.split_whitespace().next().unwrap().parse().unwrap()
+        let mut it = line.split("cell-steps/s (").skip(1).map(|part| {
+            part.split_whitespace()
+                .next()
+                .unwrap()
+                .parse::<f64>()
+                .unwrap()
+        });
+        (it.next().unwrap(), it.next().unwrap())
     };
     let (loose, tight) = (
         iterations("at the cavity's tolerance 1e-8"),
         iterations("at the scenario's tolerance 1e-10"),
     );
-    assert!(loose > 0.0 && tight >= loose, "{text}");
-    assert!(text.contains("the cavity at 1e-10 / tank = "), "{text}");
+    assert!(loose.0 > 0.0 && tight.0 >= loose.0, "tank: {text}");
+    assert!(loose.1 > 0.0 && tight.1 >= loose.1, "cavity: {text}");
+    assert!(text.contains("the cavity at 1e-8 / this tank = "), "{text}");
 }

@@ -84,8 +84,9 @@ pub enum BenchWhich {
         /// Also time the tank grid of the default dump at these water depths (m, comma-separated),
         /// under the dump's own flow: the coupled dump is run to `--at`, then the fluid is stepped
         /// alone with the grains' forcing of that moment held. Each tank is timed at `--tolerance`
-        /// and at the scenario's tolerance, and the cavity is timed at both too, so each tank
-        /// figure has a cavity figure of the same solve beside it.
+        /// and at the scenario's tolerance, each time taking turns with `--steps` steps of the
+        /// cavity solved to the same tolerance, so that the ratio compares the same solve on the
+        /// two grids under the same speed of the machine.
         #[arg(long, value_delimiter = ',')]
         tank: Vec<f64>,
         /// Time after the release at which the tank's flow is taken (s).
@@ -198,20 +199,9 @@ pub fn bench(which: BenchWhich) -> anyhow::Result<()> {
             at,
             intervals,
         } => {
-            let cavity = bench_fluid(cells, steps, tolerance)?;
-            // The tanks are timed at the scenario's tolerance too: the cavity at that tolerance
-            // gives the ratio of the same solve on the two grids.
-            let scenario_tol = crate::cli::common::load_scenario(None, &Default::default())?
-                .fluid
-                .pressure_tolerance;
-            let cavity_at_scenario = if tank.is_empty() || scenario_tol == tolerance {
-                cavity
-            } else {
-                bench_fluid(cells, steps, scenario_tol)?
-            };
-            let cavity = [(tolerance, cavity), (scenario_tol, cavity_at_scenario)];
+            bench_fluid(cells, steps, tolerance)?;
             for depth in tank {
-                bench_tank(depth, at, intervals, cavity)?;
+                bench_tank(depth, at, intervals, cells, steps, tolerance)?;
             }
             Ok(())
         }
@@ -261,52 +251,101 @@ fn bench_dem(
     Ok(())
 }
 
+/// The OpenFOAM anchor's case: the lid-driven cavity at Re = 1000, lid CFL 0.5.
+struct Cavity {
+    f: dumpsim::fluid::FluidWorld,
+    dt: f64,
+    cells: usize,
+}
+
+/// Time spent, pressure iterations and steps of some cavity steps.
+#[derive(Default)]
+struct CavityTally {
+    secs: f64,
+    momentum: f64,
+    pressure: f64,
+    iterations: usize,
+    steps: u64,
+    worst_factor: f64,
+}
+
+impl Cavity {
+    fn new(cells: usize, tolerance: f64) -> anyhow::Result<Self> {
+        let mut f = dumpsim::fluid::setups::cavity(1000.0, cells)?;
+        f.params.tolerance = tolerance;
+        let dt = 0.5 * f.grid.dx; // lid CFL 0.5 with U = 1
+        let viscous = 0.8 / (2.0 * f.params.viscosity * 2.0 / (f.grid.dx * f.grid.dx));
+        anyhow::ensure!(
+            dt <= viscous,
+            "--cells {cells}: the lid-CFL-0.5 step {dt:.3e} s is above the explicit viscous limit {viscous:.3e} s of the cavity at Re = 1000 (the step would blow up); use --cells {} or fewer",
+            (cells as f64 * f.grid.dx / (2.5 * f.params.viscosity)).floor()
+        );
+        Ok(Self { f, dt, cells })
+    }
+
+    fn steps(&mut self, steps: u64, tally: &mut CavityTally) -> anyhow::Result<()> {
+        let all = Instant::now();
+        for _ in 0..steps {
+            let t = Instant::now();
+            self.f.fill_ghosts();
+            self.f.momentum(self.dt);
+            tally.momentum += t.elapsed().as_secs_f64();
+            let t = Instant::now();
+            let s = self.f.project(self.dt)?;
+            tally.pressure += t.elapsed().as_secs_f64();
+            tally.iterations += s.iterations;
+            tally.worst_factor = tally.worst_factor.max(s.factor_per_cycle());
+        }
+        tally.secs += all.elapsed().as_secs_f64();
+        tally.steps += steps;
+        Ok(())
+    }
+
+    fn rate(&self, tally: &CavityTally) -> f64 {
+        (self.cells * self.cells) as f64 * tally.steps as f64 / tally.secs
+    }
+}
+
 /// Returns the cavity's cell-steps per second.
 fn bench_fluid(cells: usize, steps: u64, tolerance: f64) -> anyhow::Result<f64> {
     anyhow::ensure!(steps >= 1, "--steps must be at least 1");
-    let mut f = dumpsim::fluid::setups::cavity(1000.0, cells)?;
-    f.params.tolerance = tolerance;
-    let dt = 0.5 * f.grid.dx; // lid CFL 0.5 with U = 1
-    let viscous = 0.8 / (2.0 * f.params.viscosity * 2.0 / (f.grid.dx * f.grid.dx));
-    anyhow::ensure!(
-        dt <= viscous,
-        "--cells {cells}: the lid-CFL-0.5 step {dt:.3e} s is above the explicit viscous limit {viscous:.3e} s of the cavity at Re = 1000 (the step would blow up); use --cells {} or fewer",
-        (cells as f64 * f.grid.dx / (2.5 * f.params.viscosity)).floor()
-    );
-    let (mut t_mom, mut t_p, mut iters) = (0.0, 0.0, 0usize);
-    let mut worst_factor: f64 = 0.0;
-    let all = Instant::now();
-    for _ in 0..steps {
-        let t = Instant::now();
-        f.fill_ghosts();
-        f.momentum(dt);
-        t_mom += t.elapsed().as_secs_f64();
-        let t = Instant::now();
-        let s = f.project(dt)?;
-        t_p += t.elapsed().as_secs_f64();
-        iters += s.iterations;
-        worst_factor = worst_factor.max(s.factor_per_cycle());
-    }
-    let secs = all.elapsed().as_secs_f64();
-    let n = (cells * cells) as f64;
-    let rate = n * steps as f64 / secs;
+    let mut c = Cavity::new(cells, tolerance)?;
+    let mut tally = CavityTally::default();
+    c.steps(steps, &mut tally)?;
+    let rate = c.rate(&tally);
     println!("dumpsim bench fluid: cavity Re = 1000, {cells}x{cells} cells, lid CFL 0.5, {steps} steps, pressure to relative residual {tolerance:.0e}, one thread");
     println!(
-        "  {steps} steps in {secs:.3} s = {:.3} M cell-steps/s; pressure {:.1} % of the time ({:.1} MGPCG iterations a step, worst convergence factor {worst_factor:.3} per cycle, {} levels); advection+diffusion {:.1} %",
+        "  {steps} steps in {:.3} s = {:.3} M cell-steps/s; pressure {:.1} % of the time ({:.1} MGPCG iterations a step, worst convergence factor {:.3} per cycle, {} levels); advection+diffusion {:.1} %",
+        tally.secs,
         rate / 1e6,
-        100.0 * t_p / secs,
-        iters as f64 / steps as f64,
-        f.multigrid_depth(),
-        100.0 * t_mom / secs
+        100.0 * tally.pressure / tally.secs,
+        tally.iterations as f64 / steps as f64,
+        tally.worst_factor,
+        c.f.multigrid_depth(),
+        100.0 * tally.momentum / tally.secs
     );
     Ok(rate)
 }
 
+/// Blocks in which the tank and the cavity take turns, so that a change of the machine's speed
+/// during the measurement falls on both.
+const TURNS: u64 = 10;
+
 /// The fluid of the default dump at water depth `depth`, taken `at` seconds after the release and
 /// stepped alone for `intervals` coupling intervals with the grains' forcing of that moment held,
-/// at the cavity's tolerance and at the scenario's (`cavity`: each tolerance with the cavity's
-/// cell-steps per second at it; the first is the cavity's own).
-fn bench_tank(depth: f64, at: f64, intervals: u64, cavity: [(f64, f64); 2]) -> anyhow::Result<()> {
+/// at the cavity's tolerance and at the scenario's. At each tolerance the tank's intervals and
+/// `cavity_steps` steps of a fresh cavity solved to the same tolerance are cut into [`TURNS`]
+/// blocks, and the four runs take turns block by block, so each rate is measured over the same
+/// stretch of the machine's time; the tank at the scenario's tolerance is also compared with the
+/// cavity at the cavity's.
+fn bench_tank(
+    depth: f64,
+    at: f64,
+    intervals: u64,
+    cells: usize,
+    cavity_steps: u64,
+    tolerance: f64,
+) -> anyhow::Result<()> {
     use dumpsim::cosim::driver::{run_coupled, DemSide, NoClock, Observer};
     use dumpsim::cosim::fluid_side::FluidSide;
     anyhow::ensure!(
@@ -332,36 +371,70 @@ fn bench_tank(depth: f64, at: f64, intervals: u64, cavity: [(f64, f64); 2]) -> a
         .ok_or_else(|| anyhow::anyhow!("the dump ended before its first coupling interval"))?;
     let (nx, nz) = (start.fluid.grid.nx, start.fluid.grid.nz);
     println!(
-        "dumpsim bench fluid --tank {depth}: {nx} x {nz} cells ({} levels, coarsest {:?}), the default dump's flow at t = {at} s, {intervals} intervals, one thread",
+        "dumpsim bench fluid --tank {depth}: {nx} x {nz} cells ({} levels, coarsest {:?}), the default dump's flow at t = {at} s, {intervals} intervals, one thread, in {TURNS} turns with {cavity_steps} steps of the {cells}x{cells} cavity at the same tolerance",
         start.fluid.multigrid_depth(),
         start.fluid.coarsest_cells(),
     );
-    let own = cavity[0];
-    for (label, (tol, same)) in [
-        ("the cavity's tolerance", cavity[0]),
-        ("the scenario's tolerance", cavity[1]),
+    // Both tolerances' tanks and cavities take turns within each block of the measurement.
+    struct Run {
+        label: &'static str,
+        tol: f64,
+        tank: FluidSide,
+        secs: f64,
+        cavity: Cavity,
+        tally: CavityTally,
+    }
+    let mut runs = vec![];
+    for (label, tol) in [
+        ("the cavity's tolerance", tolerance),
+        ("the scenario's tolerance", start.fluid.params.tolerance),
     ] {
-        let mut fluid = start.clone();
-        fluid.fluid.params.tolerance = tol;
-        let (steps0, iters0) = (fluid.fluid_steps, fluid.pressure_iterations);
-        let t = Instant::now();
-        for _ in 0..intervals {
-            fluid.advance()?;
+        let mut tank = start.clone();
+        tank.fluid.params.tolerance = tol;
+        runs.push(Run {
+            label,
+            tol,
+            tank,
+            secs: 0.0,
+            cavity: Cavity::new(cells, tol)?,
+            tally: CavityTally::default(),
+        });
+    }
+    let (steps0, iters0) = (start.fluid_steps, start.pressure_iterations);
+    for turn in 0..TURNS {
+        let share = |total: u64| total * (turn + 1) / TURNS - total * turn / TURNS;
+        for r in runs.iter_mut() {
+            r.cavity.steps(share(cavity_steps), &mut r.tally)?;
+            let t = Instant::now();
+            for _ in 0..share(intervals) {
+                r.tank.advance()?;
+            }
+            r.secs += t.elapsed().as_secs_f64();
         }
-        let secs = t.elapsed().as_secs_f64();
-        let steps = fluid.fluid_steps - steps0;
-        let rate = (nx * nz) as f64 * steps as f64 / secs;
-        let same_tolerance = if tol == own.0 {
+    }
+    let own_cavity = runs[0].cavity.rate(&runs[0].tally);
+    for r in &runs {
+        let steps = r.tank.fluid_steps - steps0;
+        let rate = (nx * nz) as f64 * steps as f64 / r.secs;
+        let cavity_rate = r.cavity.rate(&r.tally);
+        let against_own = if r.tol == tolerance {
             String::new()
         } else {
-            format!("; the cavity at {tol:.0e} / tank = {:.2}", same / rate)
+            format!(
+                "; the cavity at {tolerance:.0e} / this tank = {:.2}",
+                own_cavity / rate
+            )
         };
         println!(
-            "  at {label} {tol:.0e}: {steps} steps in {secs:.3} s = {:.3} M cell-steps/s ({:.1} MGPCG iterations a step); cavity ({:.0e}) / tank = {:.2}{same_tolerance}",
+            "  at {} {:.0e}: {steps} steps in {:.3} s = {:.3} M cell-steps/s ({:.1} MGPCG iterations a step); the cavity beside it {:.3} M cell-steps/s ({:.1} iterations a step); cavity / tank = {:.2}{against_own}",
+            r.label,
+            r.tol,
+            r.secs,
             rate / 1e6,
-            (fluid.pressure_iterations - iters0) as f64 / steps.max(1) as f64,
-            own.0,
-            own.1 / rate
+            (r.tank.pressure_iterations - iters0) as f64 / steps.max(1) as f64,
+            cavity_rate / 1e6,
+            r.tally.iterations as f64 / r.tally.steps.max(1) as f64,
+            cavity_rate / rate
         );
     }
     Ok(())

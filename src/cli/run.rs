@@ -419,6 +419,12 @@ fn print_summary(s: &Summary) {
         ),
         None => println!("  front speed       n/a"),
     }
+    match o.resting_99 {
+        Some(t) => println!(
+            "  99 % at rest      from {t:.2} s (99 % of the grains below the rest speed in every later sample)"
+        ),
+        None => println!("  99 % at rest      not by the end"),
+    }
     let t = &c.time;
     if t.dem + t.fluid + t.coupling == 0.0 {
         println!(

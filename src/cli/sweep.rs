@@ -89,8 +89,17 @@ pub fn sweep(args: SweepArgs) -> anyhow::Result<()> {
         args.seeds
     );
     println!(
-        "{:>7} | {:>15} {:>15} {:>15} | {:>11} {:>9} | {:>6} {:>13} {:>7}",
-        "depth", "extent", "span95", "span1d", "paper comp.", "measured", "rest", "t_rest", "wall"
+        "{:>7} | {:>15} {:>15} {:>15} | {:>11} {:>9} | {:>6} {:>13} {:>13} {:>7}",
+        "depth",
+        "extent",
+        "span95",
+        "span1d",
+        "paper comp.",
+        "measured",
+        "rest",
+        "t_rest",
+        "t_99%",
+        "wall"
     );
     let mut json = vec![];
     let mut panels = vec![];
@@ -108,6 +117,8 @@ pub fn sweep(args: SweepArgs) -> anyhow::Result<()> {
             .map(|r| r.2.dump.simulated_time)
             .collect();
         let (tr, trsd) = mean_sd(&rested);
+        let settled: Vec<f64> = runs.iter().filter_map(|r| r.2.dump.resting_99).collect();
+        let (t99, t99sd) = mean_sd(&settled);
         let paper = TABLE1.iter().find(|t| (t.0 - d).abs() < 1e-9);
         let comp = paper.map_or("-".to_string(), |p| format!("{:.2} cm", p.1 * 100.0));
         let meas = paper
@@ -116,7 +127,7 @@ pub fn sweep(args: SweepArgs) -> anyhow::Result<()> {
         let pm = |(m, s): (f64, f64)| format!("{m:6.2} ± {s:5.2}");
         let wall: f64 = runs.iter().map(|r| r.3).sum();
         println!(
-            "{:>5.0}cm | {:>15} {:>15} {:>15} | {:>11} {:>9} | {:>2}/{:<3} {:>13} {:>5.0} s",
+            "{:>5.0}cm | {:>15} {:>15} {:>15} | {:>11} {:>9} | {:>2}/{:<3} {:>13} {:>13} {:>5.0} s",
             d * 100.0,
             pm(ext),
             pm(s95),
@@ -130,6 +141,11 @@ pub fn sweep(args: SweepArgs) -> anyhow::Result<()> {
             } else {
                 format!("{tr:.2} ± {trsd:.2} s")
             },
+            match settled.len() {
+                0 => "-".to_string(),
+                k if k < runs.len() => format!("{k}/{}: {t99:.2} s", runs.len()),
+                _ => format!("{t99:.2} ± {t99sd:.2} s"),
+            },
             wall
         );
         for (_, seed, o, wall) in &runs {
@@ -138,6 +154,7 @@ pub fn sweep(args: SweepArgs) -> anyhow::Result<()> {
                 "max_thickness_m": o.dump.deposit.max_thickness,
                 "paper_computed_m": paper.map(|p| p.1), "paper_measured_m": paper.and_then(|p| p.2),
                 "simulated_time_s": o.dump.simulated_time, "ended_by": o.dump.ended_by, "wall_time_s": wall,
+                "resting_99_s": o.dump.resting_99,
                 "front_speed_m_per_s": o.dump.front_speed, "deposit": o.dump.deposit,
             }));
         }

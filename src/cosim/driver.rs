@@ -243,6 +243,7 @@ impl DemSide {
             ended_by,
             deposit: analysis::deposit(&released, g.mean_diameter()),
             front_speed: analysis::front_speed(&self.series, h, 0.2, 0.8),
+            resting_99: analysis::resting_from(&self.series, g.len(), 0.99),
             series: self.series.clone(),
             terminal_speed: s.fluid_force.drag.terminal_speed(
                 s.grains.size.representative_diameter(),

@@ -151,4 +151,9 @@ impl GrainSet {
     pub fn max_speed(&self) -> Real {
         self.velocity.iter().map(|v| v.norm()).fold(0.0, Real::max)
     }
+
+    /// Grains whose centre speed is below `speed` (m/s).
+    pub fn count_slower_than(&self, speed: Real) -> usize {
+        self.velocity.iter().filter(|v| v.norm() < speed).count()
+    }
 }

@@ -103,6 +103,10 @@ pub struct DumpOutcome {
     pub series: Vec<CloudSample>,
     /// Front speed fitted while the front is between 20 % and 80 % of the depth (m/s).
     pub front_speed: Option<Real>,
+    /// Time after release from which 99 % of the grains are slower than `run.rest_speed` in
+    /// every sample of the series (s); see [`analysis::resting_from`].
+    #[serde(default)]
+    pub resting_99: Option<Real>,
     /// Single-grain terminal speed of the drag law, for comparison (m/s).
     pub terminal_speed: Real,
     /// Digest of the final state.
@@ -390,6 +394,7 @@ impl BargeDump {
             front_depth: h - front,
             spread,
             kinetic_energy: g.kinetic_energy(),
+            resting: g.count_slower_than(self.scenario.run.rest_speed),
         }
     }
 }

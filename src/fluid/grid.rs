@@ -148,9 +148,21 @@ impl Field {
         m
     }
 
-    /// First non-finite physical node, if any.
+    /// First non-finite physical node, if any. Each row is screened first without branches (a
+    /// value is infinite or NaN iff all its exponent bits are set; the rows' flags are OR-ed, which
+    /// the compiler can do several values at a time); only a row that fails is searched node by
+    /// node.
     pub fn first_non_finite(&self) -> Option<(usize, usize)> {
+        const EXPONENT: u64 = 0x7ff0_0000_0000_0000;
         for j in 0..self.nj {
+            let start = self.idx(0, j as isize);
+            let row = &self.data[start..start + self.ni];
+            let bad = row.iter().fold(0u64, |acc, x| {
+                acc | u64::from(x.to_bits() & EXPONENT == EXPONENT)
+            });
+            if bad == 0 {
+                continue;
+            }
             for i in 0..self.ni {
                 if !self.at(i as isize, j as isize).is_finite() {
                     return Some((i, j));
@@ -158,5 +170,31 @@ impl Field {
             }
         }
         None
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn first_non_finite_finds_the_first_nan_or_infinity_in_row_order_and_ignores_the_ghosts() {
+        let mut f = Field::new(7, 5);
+        f.fill_with(|i, j| (i as Real - 3.0) * 1e300 + j as Real);
+        // Extreme finite values are finite; a non-finite ghost is not a physical node.
+        f.set(0, 0, Real::MAX);
+        f.set(1, 0, -Real::MAX);
+        f.set(2, 0, Real::MIN_POSITIVE / 4.0);
+        f.set(-1, 2, Real::NAN);
+        f.set(7, 3, Real::INFINITY);
+        assert_eq!(f.first_non_finite(), None);
+        for bad in [Real::NAN, Real::INFINITY, Real::NEG_INFINITY, -Real::NAN] {
+            let mut g = f.clone();
+            g.set(6, 3, bad);
+            assert_eq!(g.first_non_finite(), Some((6, 3)), "{bad}");
+            g.set(4, 1, bad);
+            g.set(5, 1, bad);
+            assert_eq!(g.first_non_finite(), Some((4, 1)), "{bad}");
+        }
     }
 }

@@ -13,6 +13,9 @@
 //!   colour image (√(φ/0.64) on a blue–yellow ramp), one pixel per cell, placed by a transform at
 //!   the tank's origin with the cell size as scale;
 //! * `plots/kinetic_energy` (J, Σ ½ m v² + ½ I ω², spheres m = ρ_s π d³/6, I = m d²/10),
+//!   `plots/moving` (grains whose speed is at least `run.rest_speed`: the run rests when it has
+//!   been 0 for `run.rest_duration`; in deep water one or two grains held aloft by the vortex pair
+//!   are often the last),
 //!   `plots/front_depth` (m below the surface of the 5th-percentile grain height, as
 //!   [`crate::analysis`]), `plots/deposit_width/{extent,span95}` (m, over the grains resting on the
 //!   bed: submerged, with a vertical contact force of at least half their submerged weight);
@@ -79,6 +82,10 @@ pub fn blueprint() -> rerun::blueprint::Blueprint {
     let right = Vertical::new([
         ContainerLike::from(
             TimeSeriesView::new("Kinetic energy (J)").with_origin("/plots/kinetic_energy"),
+        ),
+        ContainerLike::from(
+            TimeSeriesView::new("Grains moving (speed at least run.rest_speed)")
+                .with_origin("/plots/moving"),
         ),
         ContainerLike::from(
             TimeSeriesView::new("Front depth (m)").with_origin("/plots/front_depth"),
@@ -280,6 +287,7 @@ impl View {
         // Time series.
         let rw = s.water.density;
         let mut ke = 0.0;
+        let mut moving = 0usize;
         let mut below = vec![];
         let mut bed = vec![];
         for i in 0..n {
@@ -288,6 +296,9 @@ impl View {
             let m = g.density[i] * vol;
             ke += 0.5 * m * (g.vx[i] * g.vx[i] + g.vz[i] * g.vz[i])
                 + 0.5 * (m * d * d / 10.0) * g.omega[i] * g.omega[i];
+            if (g.vx[i] * g.vx[i] + g.vz[i] * g.vz[i]).sqrt() >= s.run.rest_speed {
+                moving += 1;
+            }
             if g.z[i] < s.water.depth {
                 below.push(vector(g.x[i], g.z[i]));
                 let submerged = (g.density[i] - rw) * vol * s.water.gravity;
@@ -297,6 +308,7 @@ impl View {
             }
         }
         self.log("plots/kinetic_energy", &rerun::Scalars::single(ke))?;
+        self.log("plots/moving", &rerun::Scalars::single(moving as f64))?;
         if !below.is_empty() {
             let (front, _) = analysis::cloud_front_and_spread(&below);
             self.log(

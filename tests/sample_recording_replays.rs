@@ -78,6 +78,7 @@ fn replaying_the_sample_logs_the_expected_entities() {
     for (path, want) in [
         ("world/grains", states),
         ("plots/kinetic_energy", states),
+        ("plots/moving", states),
         ("world/fluid/velocity", fields),
         ("world/fluid/solid_fraction", fields),
         ("world/tank", 1),
@@ -113,6 +114,7 @@ fn replaying_the_sample_logs_the_expected_entities() {
     for (path, arch, want) in [
         ("/world/grains", "Points2D", states),
         ("/plots/kinetic_energy", "Scalars", states),
+        ("/plots/moving", "Scalars", states),
         ("/world/fluid/velocity", "Arrows2D", fields),
         ("/world/fluid/solid_fraction", "Image", fields),
         ("/world/fluid/solid_fraction", "Transform3D", 1),

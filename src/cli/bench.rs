@@ -440,6 +440,11 @@ fn bench_tank(
     Ok(())
 }
 
+/// The time from which 99 % of the grains rest, for the benches' first line.
+fn resting_99(t: Option<f64>) -> String {
+    t.map_or("-".to_string(), |t| format!("{t:.2} s"))
+}
+
 fn bench_dump(
     scenario: &dumpsim::scenario::Scenario,
     depths: &[f64],
@@ -457,8 +462,8 @@ fn bench_dump(
         let t = o.time;
         let fill = wall - t.dem - t.fluid - t.coupling;
         println!(
-            "dumpsim bench dump: h = {d} m, {:?} coupling, {} thread(s), {} grains, {} x {} fluid cells: {:.3} s simulated ({:?}) in {wall:.2} s wall, real-time factor {:.3}",
-            o.mode, workers.count(), o.dump.grains, o.fluid_cells.0, o.fluid_cells.1, o.dump.simulated_time, o.dump.ended_by, o.dump.simulated_time / wall
+            "dumpsim bench dump: h = {d} m, {:?} coupling, {} thread(s), {} grains, {} x {} fluid cells: {:.3} s simulated ({:?}; 99 % at rest from {}) in {wall:.2} s wall, real-time factor {:.3}",
+            o.mode, workers.count(), o.dump.grains, o.fluid_cells.0, o.fluid_cells.1, o.dump.simulated_time, o.dump.ended_by, resting_99(o.dump.resting_99), o.dump.simulated_time / wall
         );
         println!(
             "  split: fill {fill:.2} s ({:.1} %), DEM {:.2} s ({:.1} %), fluid {:.2} s ({:.1} %), coupling and bookkeeping {:.2} s ({:.1} %)",
@@ -544,7 +549,8 @@ fn bench_dump_nodes(
         let (simulated, grains, steps) = (dem.dump.simulated_time, dem.dump.grains, dem.intervals);
         let pct = |x: f64| 100.0 * x / wall;
         println!(
-            "dumpsim bench dump --nodes: h = {d} m, {grains} grains, two node processes: {simulated:.3} s simulated ({steps} coupling steps) in {wall:.2} s wall, real-time factor {:.3}",
+            "dumpsim bench dump --nodes: h = {d} m, {grains} grains, two node processes: {simulated:.3} s simulated ({steps} coupling steps; 99 % at rest from {}) in {wall:.2} s wall, real-time factor {:.3}",
+            resting_99(dem.dump.resting_99),
             simulated / wall
         );
         println!(

@@ -261,10 +261,11 @@ fn bench_dump_as_nodes_reports_the_run_and_splits_its_wall_time() {
         "{text_out}{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    // The run it made: 60 grains, 0.05 s at the 5 ms interval = 10 coupling steps.
+    // The run it made: 60 grains, 0.05 s at the 5 ms interval = 10 coupling steps, ended while
+    // the load is still falling out of the barge, so never 99 % at rest.
     assert!(
         text_out.contains("60 grains, two node processes")
-            && text_out.contains("0.050 s simulated (10 coupling steps)"),
+            && text_out.contains("0.050 s simulated (10 coupling steps; 99 % at rest from -)"),
         "{text_out}"
     );
     // The five parts of the split, each a share of the wall time.

@@ -294,9 +294,9 @@ impl View {
             let d = g.diameter[i];
             let vol = std::f64::consts::PI * d * d * d / 6.0;
             let m = g.density[i] * vol;
-            ke += 0.5 * m * (g.vx[i] * g.vx[i] + g.vz[i] * g.vz[i])
-                + 0.5 * (m * d * d / 10.0) * g.omega[i] * g.omega[i];
-            if (g.vx[i] * g.vx[i] + g.vz[i] * g.vz[i]).sqrt() >= s.run.rest_speed {
+            let speed2 = g.vx[i] * g.vx[i] + g.vz[i] * g.vz[i];
+            ke += 0.5 * m * speed2 + 0.5 * (m * d * d / 10.0) * g.omega[i] * g.omega[i];
+            if speed2.sqrt() >= s.run.rest_speed {
                 moving += 1;
             }
             if g.z[i] < s.water.depth {

@@ -306,8 +306,8 @@ impl Cavity {
     }
 }
 
-/// Returns the cavity's cell-steps per second.
-fn bench_fluid(cells: usize, steps: u64, tolerance: f64) -> anyhow::Result<f64> {
+/// Times `steps` steps of the cavity alone and prints its rate (the figure set against OpenFOAM).
+fn bench_fluid(cells: usize, steps: u64, tolerance: f64) -> anyhow::Result<()> {
     anyhow::ensure!(steps >= 1, "--steps must be at least 1");
     let mut c = Cavity::new(cells, tolerance)?;
     let mut tally = CavityTally::default();
@@ -324,7 +324,7 @@ fn bench_fluid(cells: usize, steps: u64, tolerance: f64) -> anyhow::Result<f64> 
         c.f.multigrid_depth(),
         100.0 * tally.momentum / tally.secs
     );
-    Ok(rate)
+    Ok(())
 }
 
 /// Blocks in which the tank and the cavity take turns, so that a change of the machine's speed

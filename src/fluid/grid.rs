@@ -160,13 +160,8 @@ impl Field {
             let bad = row.iter().fold(0u64, |acc, x| {
                 acc | u64::from(x.to_bits() & EXPONENT == EXPONENT)
             });
-            if bad == 0 {
-                continue;
-            }
-            for i in 0..self.ni {
-                if !self.at(i as isize, j as isize).is_finite() {
-                    return Some((i, j));
-                }
+            if bad != 0 {
+                return row.iter().position(|x| !x.is_finite()).map(|i| (i, j));
             }
         }
         None

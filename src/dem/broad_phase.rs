@@ -93,11 +93,13 @@ impl NeighborList {
     pub fn update(&mut self, grains: &GrainSet, walls: &WallSet) -> bool {
         if self.valid && self.reference.len() == grains.len() {
             let half2 = 0.25 * self.skin * self.skin;
+            // Every grain, without stopping at the first that moved: a loop without an exit
+            // runs several grains at once (the list is kept far more often than rebuilt).
             let moved = grains
                 .position
                 .iter()
                 .zip(&self.reference)
-                .any(|(p, r)| (p - r).norm_squared() > half2);
+                .fold(false, |m, (p, r)| m | ((p - r).norm_squared() > half2));
             if !moved {
                 return false;
             }

@@ -349,12 +349,44 @@ impl Rolling {
     /// inertia `ir` about the contact (kg m²), under `c`.
     #[inline(always)]
     pub fn new(c: &ContactParameters, rr: Real, ir: Real, rate: Real) -> Self {
+        RollingConstants::new(c, rr, ir).at(rate)
+    }
+}
+
+/// The factors of [`Rolling`] that depend on the contact's grains and the law only (k_r, C_r,
+/// μ_r R_r), computed once per contact instead of every step: the same expressions, so the same
+/// bits as [`Rolling::new`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RollingConstants {
+    /// Rolling stiffness k_r (N m/rad).
+    pub stiffness: Real,
+    /// Dashpot coefficient C_r (N m s/rad).
+    pub damping: Real,
+    /// Limit μ_r R_r (N m per N of normal force).
+    pub arm: Real,
+}
+
+impl RollingConstants {
+    /// The constants of a contact with rolling radius `rr` and effective moment of inertia `ir`
+    /// about the contact (kg m²), under `c`.
+    #[inline(always)]
+    pub fn new(c: &ContactParameters, rr: Real, ir: Real) -> Self {
         let k = c.rolling_stiffness(rr);
         Self {
-            rate,
             stiffness: k,
             damping: 2.0 * c.rolling_damping_ratio * (ir * k).sqrt(),
             arm: c.rolling_friction * rr,
+        }
+    }
+
+    /// The contact rolling at relative rate `rate` (rad/s).
+    #[inline(always)]
+    pub fn at(self, rate: Real) -> Rolling {
+        Rolling {
+            rate,
+            stiffness: self.stiffness,
+            damping: self.damping,
+            arm: self.arm,
         }
     }
 }
@@ -465,5 +497,33 @@ mod tests {
             let z = no_tension_damping_ratio(e);
             assert!((no_tension_restitution(z).0 - e).abs() < 1e-10, "e = {e}");
         }
+    }
+
+    #[test]
+    fn rolling_constants_are_ai_et_al_stiffness_damping_and_limit_arm() {
+        // PHYSICS.md §1.1b: k_r = 2.25 K_n μ_r² R_r², C_r = 2 η_r sqrt(I_r k_r), limit arm μ_r R_r.
+        let c = ContactParameters {
+            normal_stiffness: 4.0e4,
+            tangential_stiffness: 1.0e4,
+            normal_damping_ratio: 0.2,
+            tangential_damping_ratio: 0.2,
+            friction: 0.5,
+            wall_friction: 0.5,
+            rolling_friction: 0.3,
+            rolling_damping_ratio: 0.25,
+        };
+        let (rr, ir) = (7.5e-4, 2.0e-9);
+        let k = RollingConstants::new(&c, rr, ir);
+        let kr = 2.25 * 4.0e4 * 0.09 * rr * rr;
+        assert!((k.stiffness - kr).abs() <= 1e-12 * kr, "{}", k.stiffness);
+        let cr = 2.0 * 0.25 * (ir * kr).sqrt();
+        assert!((k.damping - cr).abs() <= 1e-12 * cr, "{}", k.damping);
+        assert!((k.arm - 0.3 * rr).abs() <= 1e-15, "{}", k.arm);
+        // The per-step view carries the rate and the same constants.
+        let r = k.at(-3.0);
+        assert_eq!(
+            (r.rate, r.stiffness, r.damping, r.arm),
+            (-3.0, k.stiffness, k.damping, k.arm)
+        );
     }
 }

@@ -36,7 +36,9 @@ use crate::coupling::FluidInput;
 use crate::math::{perp, Real, Vector};
 use crate::work::{self, SharedWorkers};
 use broad_phase::NeighborList;
-use contact_law::{ContactKinematics, ContactLaw, ContactParameters, Rolling, SpringDashpot};
+use contact_law::{
+    ContactKinematics, ContactLaw, ContactParameters, RollingConstants, SpringDashpot,
+};
 use grain_set::GrainSet;
 use wall::WallSet;
 
@@ -142,6 +144,9 @@ pub struct DemWorld {
     step_constants: Vec<StepConstants>,
     /// The grain count and Δt (bits) `step_constants` were computed for.
     step_constants_for: Option<(usize, u64)>,
+    /// Each listed pair's rolling constants (`None`: a grain's rotation is locked), computed at each
+    /// build of the list; empty without rolling resistance.
+    pair_rolling: Vec<Option<RollingConstants>>,
 }
 
 /// Which instructions the pair stage may use; the bits are the same either way.
@@ -182,6 +187,7 @@ impl DemWorld {
             instructions: Instructions::default(),
             step_constants: Vec::new(),
             step_constants_for: None,
+            pair_rolling: Vec::new(),
         })
     }
 
@@ -285,8 +291,9 @@ impl DemWorld {
         }
         let g = &self.grains;
         let (dt, gz) = (self.params.dt, -self.params.gravity);
+        let c = &self.params.contact;
         self.step_constants = (0..g.len())
-            .map(|i| StepConstants::new(&self.params.medium, dt, gz, g, i))
+            .map(|i| StepConstants::new(&self.params.medium, c, dt, gz, g, i))
             .collect();
         self.step_constants_for = Some(key);
     }
@@ -333,7 +340,19 @@ impl DemWorld {
 
     /// Stage 1: rebuild the neighbour list if needed.
     pub fn update_neighbors(&mut self) {
-        self.neighbors.update(&self.grains, &self.walls);
+        let c = &self.params.contact;
+        let rolling = c.rolling_friction > 0.0;
+        let built = self.neighbors.update(&self.grains, &self.walls);
+        if rolling && (built || self.pair_rolling.len() != self.neighbors.partner.len()) {
+            let nl = &self.neighbors;
+            self.pair_rolling.clear();
+            self.pair_rolling.extend(
+                nl.rolling_radius
+                    .iter()
+                    .zip(&nl.rolling_inertia)
+                    .map(|(&rr, &ir)| (ir > 0.0).then(|| RollingConstants::new(c, rr, ir))),
+            );
+        }
     }
 
     /// Stage 2: grain–grain contact forces; sets `force` and `torque` to the pairs' sum.
@@ -366,8 +385,7 @@ impl DemWorld {
             start: &nl.start,
             partner: &nl.partner,
             sqrt_meff: &nl.sqrt_meff,
-            rolling_radius: &nl.rolling_radius,
-            rolling_inertia: &nl.rolling_inertia,
+            rolling: &self.pair_rolling,
         };
         if one_thread {
             // On this thread: each pair adds its reaction to the partner as it goes, which sums the
@@ -464,7 +482,6 @@ impl DemWorld {
         let fixed = GrainConstants {
             id: &g.id,
             radius: &g.radius,
-            mass: &g.mass,
             inertia: &g.inertia,
             volume: &g.volume,
             external_torque: &g.external_torque,
@@ -630,7 +647,6 @@ struct Law {
     cn: Real,
     cs: Real,
     rolling: bool,
-    contact: ContactParameters,
     dt: Real,
 }
 
@@ -643,7 +659,6 @@ impl Law {
             cn: c.normal_damping_factor(),
             cs: c.tangential_damping_factor(),
             rolling: c.rolling_friction > 0.0,
-            contact: *c,
             dt,
         }
     }
@@ -730,8 +745,8 @@ struct Rows<'a> {
     start: &'a [u32],
     partner: &'a [u32],
     sqrt_meff: &'a [Real],
-    rolling_radius: &'a [Real],
-    rolling_inertia: &'a [Real],
+    /// Each pair's rolling constants (empty without rolling resistance).
+    rolling: &'a [Option<RollingConstants>],
 }
 
 /// What one job of the row pass writes: its grains' row sums and its pairs' state and forces.
@@ -780,16 +795,11 @@ impl Law {
             let (la, lb) = (a - k0, b - k0);
             let shear = &mut shear[la..lb][..m];
             let touching = &mut touching[la..lb][..m];
-            let (roll, rolling_radius, rolling_inertia): (&mut [Real], &[Real], &[Real]) =
-                if ROLLING {
-                    (
-                        &mut roll[la..lb][..m],
-                        &rows.rolling_radius[a..b][..m],
-                        &rows.rolling_inertia[a..b][..m],
-                    )
-                } else {
-                    (&mut [], &[], &[])
-                };
+            let (roll, rolling): (&mut [Real], &[Option<RollingConstants>]) = if ROLLING {
+                (&mut roll[la..lb][..m], &rows.rolling[a..b][..m])
+            } else {
+                (&mut [], &[])
+            };
             let mut fi = Vector::zeros();
             let mut ti = 0.0;
             for q in 0..m {
@@ -802,11 +812,7 @@ impl Law {
                     roll: if ROLLING { &mut roll[q] } else { &mut unused },
                     touching: &mut touching[q],
                 };
-                let rolling = if ROLLING {
-                    (rolling_radius[q], rolling_inertia[q])
-                } else {
-                    (0.0, 0.0)
-                };
+                let rolling = if ROLLING { rolling[q] } else { None };
                 match self.pair::<ROLLING>(gi, gj, sqrt_meff[q], rolling, h) {
                     PairContact::Apart { opened: false } => {}
                     PairContact::Apart { opened: true } | PairContact::Open => {
@@ -890,14 +896,14 @@ impl Law {
     }
 
     /// The law for the listed pair of row grain `gi` and partner `gj` (`sm` = sqrt(m_eff), `rolling`
-    /// = (R_r, I_r)), updating the pair's history.
+    /// = its rolling constants, `None` when a rotation is locked), updating the pair's history.
     #[inline(always)]
     fn pair<const ROLLING: bool>(
         &self,
         gi: PairGrain,
         gj: PairGrain,
         sm: Real,
-        rolling: (Real, Real),
+        rolling: Option<RollingConstants>,
         h: PairHistory<'_>,
     ) -> PairContact {
         let d = gj.p - gi.p;
@@ -930,11 +936,15 @@ impl Law {
         match self.law(sm).evaluate(kin, h.shear, self.dt, first) {
             Some((fnrm, ftan)) => {
                 let f = -fnrm * nrm - ftan * tan;
-                let (rr, ir) = rolling;
-                let moment = (ROLLING && ir > 0.0).then(|| {
-                    let r = Rolling::new(&self.contact, rr, ir, gi.w - gj.w);
-                    contact_law::rolling_moment(r, h.roll, fnrm, self.dt)
-                });
+                let moment = match rolling {
+                    Some(k) if ROLLING => Some(contact_law::rolling_moment(
+                        k.at(gi.w - gj.w),
+                        h.roll,
+                        fnrm,
+                        self.dt,
+                    )),
+                    _ => None,
+                };
                 PairContact::Force { f, ftan, moment }
             }
             None => {
@@ -1135,9 +1145,8 @@ impl Law {
             {
                 chunk.force[o] += -fnrm * nrm - ftan * tan;
                 chunk.torque[o] -= ri * ftan;
-                if self.rolling && g.inertia[i].is_finite() {
-                    let ir = g.inertia[i] + g.mass[i] * ri * ri;
-                    let r = Rolling::new(&self.contact, ri, ir, chunk.omega[o]);
+                if let (true, Some(k)) = (self.rolling, g.step[i].wall_rolling) {
+                    let r = k.at(chunk.omega[o]);
                     chunk.torque[o] += contact_law::rolling_moment(r, &mut roll[l], fnrm, self.dt);
                 }
                 active += 1;
@@ -1164,7 +1173,6 @@ struct Integrator<'a> {
 struct GrainConstants<'a> {
     id: &'a [u32],
     radius: &'a [Real],
-    mass: &'a [Real],
     inertia: &'a [Real],
     volume: &'a [Real],
     external_torque: &'a [Real],
@@ -1190,11 +1198,26 @@ struct StepConstants {
     drag: DragConstants,
     /// `sqrt(m)`, the wall contacts' sqrt(m_eff) (a wall's mass is infinite).
     sqrt_mass: Real,
+    /// The rolling constants of its wall contacts (R_r = r, I_r = I + m r²: a wall neither moves nor
+    /// turns); `None` when its rotation is locked.
+    wall_rolling: Option<RollingConstants>,
 }
 
 impl StepConstants {
-    fn new(medium: &Medium, dt: Real, gz: Real, g: &GrainSet, i: usize) -> Self {
+    fn new(
+        medium: &Medium,
+        c: &ContactParameters,
+        dt: Real,
+        gz: Real,
+        g: &GrainSet,
+        i: usize,
+    ) -> Self {
         let mass = g.mass[i];
+        let ri = g.radius[i];
+        let wall_rolling = g.inertia[i].is_finite().then(|| {
+            let ir = g.inertia[i] + mass * ri * ri;
+            RollingConstants::new(c, ri, ir)
+        });
         let (wet_mass, added, drag) = match medium {
             Medium::Water(w) => {
                 let added = w.added_mass_coefficient * w.density * g.volume[i];
@@ -1217,6 +1240,7 @@ impl StepConstants {
             added_share: added / wet_mass,
             drag,
             sqrt_mass: mass.sqrt(),
+            wall_rolling,
         }
     }
 }

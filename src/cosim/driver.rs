@@ -214,7 +214,13 @@ impl DemSide {
     fn check_end(&mut self) -> Option<EndReason> {
         let r = self.dump.scenario().run.clone();
         let t = self.time_of(self.step);
-        if self.dump.world.grains.max_speed() < r.rest_speed {
+        let g = &self.dump.world.grains;
+        let resting = if r.rest_fraction >= 1.0 {
+            g.max_speed() < r.rest_speed
+        } else {
+            g.count_slower_than(r.rest_speed) >= r.resting_needed(g.len())
+        };
+        if resting {
             let since = *self.rest_since.get_or_insert(t);
             if t - since >= r.rest_duration - 1e-12 {
                 return Some(EndReason::Rest);

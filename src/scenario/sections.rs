@@ -280,8 +280,29 @@ pub struct RunSection {
     pub rest_speed: Real,
     /// Rest duration (s).
     pub rest_duration: Real,
+    /// Share of the grains that must rest for the run to end by rest (0 < f ≤ 1; 1, the default,
+    /// is PHYSICS.md §4's rule: every grain). Below 1 a dump ends once the deposit has formed
+    /// instead of waiting for the last grains a vortex keeps aloft; those grains are left where
+    /// they are. Not written when 1, so a default scenario file is unchanged.
+    #[serde(skip_serializing_if = "every_grain")]
+    pub rest_fraction: Real,
     /// Time-series interval (s).
     pub sample_interval: Real,
+}
+
+/// Whether `rest_fraction` asks for every grain (the default, not written).
+fn every_grain(f: &Real) -> bool {
+    *f == 1.0
+}
+
+impl RunSection {
+    /// How many of `n` grains must be slower than `rest_speed` for the run to rest:
+    /// ⌈rest_fraction · n⌉ (at least one grain of a non-empty load).
+    pub fn resting_needed(&self, n: usize) -> usize {
+        // The small margin keeps 0.99 · 300 = 297.00000000000006 at 297.
+        let k = (self.rest_fraction * n as Real - 1e-9).ceil();
+        (k.max(1.0) as usize).min(n)
+    }
 }
 
 impl Default for RunSection {
@@ -290,6 +311,7 @@ impl Default for RunSection {
             end_time: 10.0,
             rest_speed: 0.001,
             rest_duration: 0.1,
+            rest_fraction: 1.0,
             sample_interval: 0.01,
         }
     }

@@ -276,6 +276,7 @@ impl Scenario {
         positive("run.end_time", r.end_time)?;
         positive("run.rest_speed", r.rest_speed)?;
         non_negative("run.rest_duration", r.rest_duration)?;
+        check("run.rest_fraction", r.rest_fraction, 0.0, false, 1.0, true)?;
         positive("run.sample_interval", r.sample_interval)?;
         let fs = &self.fluid;
         check("fluid.cell_size", fs.cell_size, 0.0, false, 0.5 * self.water.depth.min(self.tank.width), true).map_err(|_| {

@@ -13,6 +13,7 @@
 //! pairs in which grain j is the partner, ascending) and the wall candidates by grain (`wall_start`),
 //! so that every grain can sum its own forces in a fixed order whatever thread computes them.
 
+use super::contact_law::{ContactParameters, RollingConstants};
 use super::grain_set::GrainSet;
 use super::wall::WallSet;
 use crate::math::{Real, Vector};
@@ -50,11 +51,13 @@ pub struct NeighborList {
     pub col_pair: Vec<u32>,
     /// CSR over the wall candidates: those of grain i are `wall_start[i]..wall_start[i+1]`.
     pub wall_start: Vec<u32>,
-    /// Rolling radius R_r = r_i r_j/(r_i + r_j) of each pair (m).
-    pub rolling_radius: Vec<Real>,
-    /// Effective moment of inertia about the contact, 1/I_r = 1/(I_i + m_i r_i²) + 1/(I_j + m_j r_j²)
-    /// (kg m²); 0 when a grain's rotation is locked (then no rolling moment).
-    pub rolling_inertia: Vec<Real>,
+    /// The rolling law's constants of each pair ([`RollingConstants`] for the rolling radius
+    /// R_r = r_i r_j/(r_i + r_j) and the effective moment of inertia about the contact,
+    /// 1/I_r = 1/(I_i + m_i r_i²) + 1/(I_j + m_j r_j²)); `None` when a grain's rotation is locked
+    /// (then no rolling moment). Empty without rolling resistance ([`NeighborList::with_rolling`]).
+    pub rolling: Vec<Option<RollingConstants>>,
+    /// The contact law whose rolling constants the pairs keep (None: no rolling resistance).
+    rolling_law: Option<ContactParameters>,
     /// Whether the pairs keep their force for the reaction jobs (set once the force stage has run on
     /// several threads; until then the three arrays below stay empty).
     pub keep_pair_forces: bool,
@@ -82,6 +85,12 @@ impl NeighborList {
             skin,
             ..Self::default()
         }
+    }
+
+    /// Keeps each pair's rolling constants under `law` (when its rolling friction is positive).
+    pub fn with_rolling(mut self, law: &ContactParameters) -> Self {
+        self.rolling_law = (law.rolling_friction > 0.0).then_some(*law);
+        self
     }
 
     /// Forces a rebuild at the next [`NeighborList::update`].
@@ -117,8 +126,8 @@ impl NeighborList {
         let mut new_roll = vec![0.0; new_partner.len()];
         let mut new_touch = vec![false; new_partner.len()];
         let mut new_meff = Vec::with_capacity(new_partner.len());
-        let mut rr = Vec::with_capacity(new_partner.len());
-        let mut ir = Vec::with_capacity(new_partner.len());
+        let law = self.rolling_law;
+        let mut rolling = Vec::with_capacity(if law.is_some() { new_partner.len() } else { 0 });
         let old_ok = self.start.len() == n + 1;
         let about =
             |k: usize| 1.0 / (grains.inertia[k] + grains.mass[k] * grains.radius[k].powi(2));
@@ -128,14 +137,17 @@ impl NeighborList {
                 let j = j as usize;
                 let (mi, mj) = (grains.mass[i], grains.mass[j]);
                 new_meff.push((mi * mj / (mi + mj)).sqrt());
-                let (ri, rj) = (grains.radius[i], grains.radius[j]);
-                rr.push(ri * rj / (ri + rj));
-                let locked = !(grains.inertia[i].is_finite() && grains.inertia[j].is_finite());
-                ir.push(if locked {
-                    0.0
-                } else {
-                    1.0 / (about(i) + about(j))
-                });
+                if let Some(c) = &law {
+                    let (ri, rj) = (grains.radius[i], grains.radius[j]);
+                    let rr = ri * rj / (ri + rj);
+                    let locked = !(grains.inertia[i].is_finite() && grains.inertia[j].is_finite());
+                    let ir = if locked {
+                        0.0
+                    } else {
+                        1.0 / (about(i) + about(j))
+                    };
+                    rolling.push((ir > 0.0).then(|| RollingConstants::new(c, rr, ir)));
+                }
             }
             if old_ok {
                 let (oa, ob) = (self.start[i] as usize, self.start[i + 1] as usize);
@@ -158,8 +170,7 @@ impl NeighborList {
         self.roll = new_roll;
         self.touching = new_touch;
         self.sqrt_meff = new_meff;
-        self.rolling_radius = rr;
-        self.rolling_inertia = ir;
+        self.rolling = rolling;
         // Pairs by partner: counting sort of the pair indices on j (stable, so ascending k).
         let pairs = self.partner.len();
         self.col_start.clear();

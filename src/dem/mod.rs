@@ -144,9 +144,6 @@ pub struct DemWorld {
     step_constants: Vec<StepConstants>,
     /// The grain count and Δt (bits) `step_constants` were computed for.
     step_constants_for: Option<(usize, u64)>,
-    /// Each listed pair's rolling constants (`None`: a grain's rotation is locked), computed at each
-    /// build of the list; empty without rolling resistance.
-    pair_rolling: Vec<Option<RollingConstants>>,
 }
 
 /// Which instructions the pair stage may use; the bits are the same either way.
@@ -171,7 +168,7 @@ impl DemWorld {
                 });
             }
         }
-        let neighbors = NeighborList::new(params.skin);
+        let neighbors = NeighborList::new(params.skin).with_rolling(&params.contact);
         Ok(Self {
             grains,
             walls,
@@ -187,7 +184,6 @@ impl DemWorld {
             instructions: Instructions::default(),
             step_constants: Vec::new(),
             step_constants_for: None,
-            pair_rolling: Vec::new(),
         })
     }
 
@@ -340,19 +336,7 @@ impl DemWorld {
 
     /// Stage 1: rebuild the neighbour list if needed.
     pub fn update_neighbors(&mut self) {
-        let c = &self.params.contact;
-        let rolling = c.rolling_friction > 0.0;
-        let built = self.neighbors.update(&self.grains, &self.walls);
-        if rolling && (built || self.pair_rolling.len() != self.neighbors.partner.len()) {
-            let nl = &self.neighbors;
-            self.pair_rolling.clear();
-            self.pair_rolling.extend(
-                nl.rolling_radius
-                    .iter()
-                    .zip(&nl.rolling_inertia)
-                    .map(|(&rr, &ir)| (ir > 0.0).then(|| RollingConstants::new(c, rr, ir))),
-            );
-        }
+        self.neighbors.update(&self.grains, &self.walls);
     }
 
     /// Stage 2: grain–grain contact forces; sets `force` and `torque` to the pairs' sum.
@@ -385,7 +369,7 @@ impl DemWorld {
             start: &nl.start,
             partner: &nl.partner,
             sqrt_meff: &nl.sqrt_meff,
-            rolling: &self.pair_rolling,
+            rolling: &nl.rolling,
         };
         if one_thread {
             // On this thread: each pair adds its reaction to the partner as it goes, which sums the

@@ -7,7 +7,8 @@
 //! finest —, the coupling transfers and the recorded field), and about 600 bytes per grain (state,
 //! the integration's per-grain constants, neighbour list with contact history and the reaction
 //! jobs' arrays: 468 bytes a grain measured at a million grains on two threads, plus the exchanged
-//! messages).
+//! messages; with rolling resistance each pair also keeps its rolling constants, 32 bytes: 557 bytes a
+//! grain measured on the same bed with μ_r = 0.3 on two threads).
 
 use super::Scenario;
 use crate::math::Real;

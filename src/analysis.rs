@@ -215,7 +215,7 @@ pub struct CloudSample {
 /// A dump whose last grains are carried by the flow long after the deposit has formed rests late by
 /// the run's rule (every grain), while this time says when the deposit stopped changing.
 pub fn resting_from(series: &[CloudSample], grains: usize, fraction: Real) -> Option<Real> {
-    let need = (fraction * grains as Real).ceil() as usize;
+    let need = share_of(fraction, grains);
     let mut from = None;
     for s in series.iter().rev() {
         if s.resting < need {
@@ -224,6 +224,14 @@ pub fn resting_from(series: &[CloudSample], grains: usize, fraction: Real) -> Op
         from = Some(s.time);
     }
     from
+}
+
+/// How many of `grains` make up the share `fraction` (0 < f ≤ 1): ⌈f · grains⌉, at least one of a
+/// non-empty load. A product that lands a rounding error above a whole number counts as that number
+/// (0.07 · 100 is 7.000000000000001 in floating point: 7 grains, not 8).
+pub fn share_of(fraction: Real, grains: usize) -> usize {
+    let k = (fraction * grains as Real - 1e-9).ceil();
+    (k.max(1.0) as usize).min(grains)
 }
 
 /// Front height (5th percentile of z) and spread (5–95 % of x) of the given positions.

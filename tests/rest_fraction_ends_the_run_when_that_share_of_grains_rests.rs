@@ -3,6 +3,7 @@
 //! grain. The rule only decides when to stop: the shorter run is the same bits as the longer one up
 //! to its end, so its time series is a prefix of the longer run's.
 
+use dumpsim::analysis::share_of;
 use dumpsim::cosim::driver::{run_coupled, NoClock, Quiet};
 use dumpsim::scenario::barge::EndReason;
 use dumpsim::scenario::Scenario;
@@ -56,15 +57,14 @@ fn a_dump_rests_once_the_asked_share_of_grains_has_rested_for_the_rest_duration(
 
 #[test]
 fn the_needed_count_is_the_share_rounded_up_and_the_default_writes_nothing() {
-    let mut r = Scenario::default().run;
-    assert_eq!(r.rest_fraction, 1.0);
-    assert_eq!(r.resting_needed(300), 300);
-    r.rest_fraction = 0.99;
-    // 0.99 · 300 = 297 exactly (not 298 from the product's round-off); 0.99 · 301 = 297.99 → 298.
-    assert_eq!(r.resting_needed(300), 297);
-    assert_eq!(r.resting_needed(301), 298);
-    r.rest_fraction = 1e-6;
-    assert_eq!(r.resting_needed(300), 1, "at least one grain");
+    assert_eq!(Scenario::default().run.rest_fraction, 1.0);
+    assert_eq!(share_of(1.0, 300), 300);
+    assert_eq!(share_of(0.99, 300), 297);
+    assert_eq!(share_of(0.99, 301), 298, "0.99 · 301 = 297.99, rounded up");
+    // 0.07 · 100 is 7.000000000000001 in floating point: still 7 grains.
+    assert!(std::hint::black_box(0.07) * 100.0 > 7.0);
+    assert_eq!(share_of(0.07, 100), 7);
+    assert_eq!(share_of(1e-6, 300), 1, "at least one grain");
     // The default is not written, so the scenario file (and its digest in the handshake) of a
     // default run is unchanged; another value is written and read back.
     assert!(!Scenario::default().to_toml().contains("rest_fraction"));

@@ -215,12 +215,7 @@ impl DemSide {
         let r = self.dump.scenario().run.clone();
         let t = self.time_of(self.step);
         let g = &self.dump.world.grains;
-        let resting = if r.rest_fraction >= 1.0 {
-            g.max_speed() < r.rest_speed
-        } else {
-            g.count_slower_than(r.rest_speed) >= r.resting_needed(g.len())
-        };
-        if resting {
+        if g.count_slower_than(r.rest_speed) >= analysis::share_of(r.rest_fraction, g.len()) {
             let since = *self.rest_since.get_or_insert(t);
             if t - since >= r.rest_duration - 1e-12 {
                 return Some(EndReason::Rest);

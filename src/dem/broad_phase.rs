@@ -139,14 +139,11 @@ impl NeighborList {
                 new_meff.push((mi * mj / (mi + mj)).sqrt());
                 if let Some(c) = &law {
                     let (ri, rj) = (grains.radius[i], grains.radius[j]);
-                    let rr = ri * rj / (ri + rj);
-                    let locked = !(grains.inertia[i].is_finite() && grains.inertia[j].is_finite());
-                    let ir = if locked {
-                        0.0
-                    } else {
-                        1.0 / (about(i) + about(j))
-                    };
-                    rolling.push((ir > 0.0).then(|| RollingConstants::new(c, rr, ir)));
+                    // A grain whose rotation is locked (infinite inertia) takes no rolling moment.
+                    let turns = grains.inertia[i].is_finite() && grains.inertia[j].is_finite();
+                    rolling.push(turns.then(|| {
+                        RollingConstants::new(c, ri * rj / (ri + rj), 1.0 / (about(i) + about(j)))
+                    }));
                 }
             }
             if old_ok {

@@ -6,9 +6,9 @@
 //! cell (velocities, densities, forcing, the projection's scratch, the multigrid levels — 4/3 of the
 //! finest —, the coupling transfers and the recorded field), and about 600 bytes per grain (state,
 //! the integration's per-grain constants, neighbour list with contact history and the reaction
-//! jobs' arrays: 468 bytes a grain measured at a million grains on two threads, plus the exchanged
-//! messages; with rolling resistance each pair also keeps its rolling constants, 32 bytes: 557 bytes a
-//! grain measured on the same bed with μ_r = 0.3 on two threads).
+//! jobs' arrays: 452 bytes a grain measured at a million grains on two threads, plus the exchanged
+//! messages; with rolling resistance each pair also keeps its rolling constants, 32 bytes, about 120
+//! bytes a grain more).
 
 use super::Scenario;
 use crate::math::Real;

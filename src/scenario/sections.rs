@@ -295,16 +295,6 @@ fn every_grain(f: &Real) -> bool {
     *f == 1.0
 }
 
-impl RunSection {
-    /// How many of `n` grains must be slower than `rest_speed` for the run to rest:
-    /// ⌈rest_fraction · n⌉ (at least one grain of a non-empty load).
-    pub fn resting_needed(&self, n: usize) -> usize {
-        // The small margin keeps 0.99 · 300 = 297.00000000000006 at 297.
-        let k = (self.rest_fraction * n as Real - 1e-9).ceil();
-        (k.max(1.0) as usize).min(n)
-    }
-}
-
 impl Default for RunSection {
     fn default() -> Self {
         Self {

@@ -193,12 +193,14 @@ fn exchange_flag_changes_the_run_it_names() {
 /// needs some.
 #[test]
 fn bench_fluid_tank_compares_both_tolerances_with_the_cavity_at_each() {
+    // A cavity one cell taller than the direct solve takes, so that it runs MGPCG.
+    let cells = (dumpsim::fluid::direct::DIRECT_MAX_NZ + 1).to_string();
     let out = dumpsim()
         .args([
             "bench",
             "fluid",
             "--cells",
-            "32",
+            &cells,
             "--steps",
             "2",
             "--tank",
@@ -216,26 +218,41 @@ fn bench_fluid_tank_compares_both_tolerances_with_the_cavity_at_each() {
         text.contains("pressure to relative residual 1e-8"),
         "no cavity: {text}"
     );
-    // The tank's and the cavity's iterations a step on the line of `label`.
-    let iterations = |label: &str| -> (f64, f64) {
+    // The line of `label`: the tank's part and the cavity's iterations a step.
+    let line = |label: &str| -> (String, f64) {
         let line = text
             .lines()
             .find(|l| l.contains(label))
             .unwrap_or_else(|| panic!("no line with {label}: {text}"));
-        let mut it = line.split("cell-steps/s (").skip(1).map(|part| {
-            part.split_whitespace()
-                .next()
-                .unwrap()
-                .parse::<f64>()
-                .unwrap()
-        });
-        (it.next().unwrap(), it.next().unwrap())
+        let (tank, cavity) = line
+            .split_once("the cavity beside it")
+            .unwrap_or_else(|| panic!("no cavity on {line}"));
+        let iterations = |part: &str| -> f64 {
+            let (_, rest) = part.split_once("cell-steps/s (").unwrap();
+            rest.split_whitespace().next().unwrap().parse().unwrap()
+        };
+        (tank.to_string(), iterations(cavity))
     };
-    let (loose, tight) = (
-        iterations("at the cavity's tolerance 1e-8"),
-        iterations("at the scenario's tolerance 1e-10"),
+    let (loose, tight, multigrid) = (
+        line("at the cavity's tolerance 1e-8"),
+        line("at the scenario's tolerance 1e-10"),
+        line("MGPCG alone, at the scenario's tolerance 1e-10"),
     );
-    assert!(loose.0 > 0.0 && tight.0 >= loose.0, "tank: {text}");
+    // The 10 cm tank (400 x 20 cells) takes the direct solve at either tolerance, MGPCG alone
+    // iterates on it; the cavity, too tall for the direct solve, iterates more at the tighter one.
+    for tank in [&loose.0, &tight.0] {
+        assert!(
+            tank.contains("pressure by the direct solve, no MGPCG iteration"),
+            "tank: {text}"
+        );
+    }
+    let mg: f64 = multigrid
+        .0
+        .split_once("cell-steps/s (")
+        .and_then(|(_, r)| r.split_whitespace().next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("no MGPCG iterations on the tank: {text}"));
+    assert!(mg > 0.0, "tank, MGPCG alone: {text}");
     assert!(loose.1 > 0.0 && tight.1 >= loose.1, "cavity: {text}");
     assert!(text.contains("the cavity at 1e-8 / this tank = "), "{text}");
 }

@@ -12,7 +12,10 @@ fn solve(nx: usize, nz: usize) -> (usize, f64) {
 
 fn solve_with(nx: usize, nz: usize, periodic: bool) -> (usize, f64) {
     let (dx, dz) = (1.0 / nx as f64, 1.0 / nx as f64);
-    let mut s = PressureSolver::new(nx, nz, dx, dz, periodic, None).unwrap();
+    // The multigrid itself, also on the grids where solves start with the direct solve.
+    let mut s = PressureSolver::new(nx, nz, dx, dz, periodic, None)
+        .unwrap()
+        .without_direct();
     // Coarsened down to a strip at most 2 cells wide (its banded factor costs O(cells)); the default
     // tanks and any grid of aspect ratio up to 16 end at a few dozen cells.
     let (cx, cz) = s.coarsest_cells();

@@ -306,6 +306,18 @@ impl Cavity {
     }
 }
 
+/// How the pressure was solved, for the benches: the direct solve alone, or MGPCG's iterations a step
+/// (after the direct solve where that is used).
+fn pressure_label(direct: bool, iterations_a_step: f64) -> String {
+    match (direct, iterations_a_step > 0.0) {
+        (true, false) => "pressure by the direct solve, no MGPCG iteration".to_string(),
+        (true, true) => {
+            format!("direct solve then {iterations_a_step:.1} MGPCG iterations a step")
+        }
+        (false, _) => format!("{iterations_a_step:.1} MGPCG iterations a step"),
+    }
+}
+
 /// Times `steps` steps of the cavity alone and prints its rate (the figure set against OpenFOAM).
 fn bench_fluid(cells: usize, steps: u64, tolerance: f64) -> anyhow::Result<()> {
     anyhow::ensure!(steps >= 1, "--steps must be at least 1");
@@ -315,11 +327,11 @@ fn bench_fluid(cells: usize, steps: u64, tolerance: f64) -> anyhow::Result<()> {
     let rate = c.rate(&tally);
     println!("dumpsim bench fluid: cavity Re = 1000, {cells}x{cells} cells, lid CFL 0.5, {steps} steps, pressure to relative residual {tolerance:.0e}, one thread");
     println!(
-        "  {steps} steps in {:.3} s = {:.3} M cell-steps/s; pressure {:.1} % of the time ({:.1} MGPCG iterations a step, worst convergence factor {:.3} per cycle, {} levels); advection+diffusion {:.1} %",
+        "  {steps} steps in {:.3} s = {:.3} M cell-steps/s; pressure {:.1} % of the time ({}, worst convergence factor {:.3} per cycle, {} levels); advection+diffusion {:.1} %",
         tally.secs,
         rate / 1e6,
         100.0 * tally.pressure / tally.secs,
-        tally.iterations as f64 / steps as f64,
+        pressure_label(c.f.pressure_direct(), tally.iterations as f64 / steps as f64),
         tally.worst_factor,
         c.f.multigrid_depth(),
         100.0 * tally.momentum / tally.secs
@@ -385,12 +397,28 @@ fn bench_tank(
         tally: CavityTally,
     }
     let mut runs = vec![];
-    for (label, tol) in [
-        ("the cavity's tolerance", tolerance),
-        ("the scenario's tolerance", start.fluid.params.tolerance),
-    ] {
+    let direct = start.fluid.pressure_direct();
+    let mut cases = vec![
+        ("at the cavity's tolerance", tolerance, false),
+        (
+            "at the scenario's tolerance",
+            start.fluid.params.tolerance,
+            false,
+        ),
+    ];
+    if direct {
+        cases.push((
+            "MGPCG alone, at the scenario's tolerance",
+            start.fluid.params.tolerance,
+            true,
+        ));
+    }
+    for (label, tol, multigrid_only) in cases {
         let mut tank = start.clone();
         tank.fluid.params.tolerance = tol;
+        if multigrid_only {
+            tank.fluid.use_multigrid_only();
+        }
         runs.push(Run {
             label,
             tol,
@@ -426,14 +454,20 @@ fn bench_tank(
             )
         };
         println!(
-            "  at {} {:.0e}: {steps} steps in {:.3} s = {:.3} M cell-steps/s ({:.1} MGPCG iterations a step); the cavity beside it {:.3} M cell-steps/s ({:.1} iterations a step); cavity / tank = {:.2}{against_own}",
+            "  {} {:.0e}: {steps} steps in {:.3} s = {:.3} M cell-steps/s ({}); the cavity beside it {:.3} M cell-steps/s ({}); cavity / tank = {:.2}{against_own}",
             r.label,
             r.tol,
             r.secs,
             rate / 1e6,
-            (r.tank.pressure_iterations - iters0) as f64 / steps.max(1) as f64,
+            pressure_label(
+                r.tank.fluid.pressure_direct(),
+                (r.tank.pressure_iterations - iters0) as f64 / steps.max(1) as f64
+            ),
             cavity_rate / 1e6,
-            r.tally.iterations as f64 / r.tally.steps.max(1) as f64,
+            pressure_label(
+                r.cavity.f.pressure_direct(),
+                r.tally.iterations as f64 / r.tally.steps.max(1) as f64
+            ),
             cavity_rate / rate
         );
     }
@@ -472,12 +506,15 @@ fn bench_dump(
         let dem_steps = o.intervals * o.substeps;
         let (nx, nz) = o.fluid_cells;
         println!(
-            "  DEM: {dem_steps} steps of {:.3e} s, {:.2} M particle-steps/s; fluid: {} steps, {:.3} M cell-steps/s, {:.1} MGPCG iterations a step",
+            "  DEM: {dem_steps} steps of {:.3e} s, {:.2} M particle-steps/s; fluid: {} steps, {:.3} M cell-steps/s, {}",
             s.dem_time_step(),
             o.dump.grains as f64 * dem_steps as f64 / t.dem.max(1e-9) / 1e6,
             o.fluid_steps,
             (nx * nz) as f64 * o.fluid_steps as f64 / t.fluid.max(1e-9) / 1e6,
-            o.mean_pressure_iterations
+            pressure_label(
+                dumpsim::fluid::pressure::solves_directly(nz, false),
+                o.mean_pressure_iterations
+            )
         );
     }
     Ok(())

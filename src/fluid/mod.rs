@@ -15,12 +15,15 @@
 //!    van Leer's TVD reconstruction (second order away from extrema, `Advection::Upwind` first order),
 //!    L the five-point Laplacian, f the buoyancy and applied accelerations;
 //! 3. [`FluidWorld::advect_density`] (scalar mode only): ρ advected with the same TVD fluxes by uⁿ;
-//! 4. [`FluidWorld::project`]: L ψ = ∇·u*/Δt by [`pressure`] (MGPCG, relative residual ≤ tolerance),
+//! 4. [`FluidWorld::project`]: L ψ = ∇·u*/Δt by [`pressure`] (relative residual ≤ tolerance: the direct
+//!    cosine-transform solve of [`direct`] where it applies, walls all round and few cells along z,
+//!    otherwise MGPCG),
 //!    uⁿ⁺¹ = u* − Δt ∇ψ, so that the discrete divergence vanishes to the solver tolerance; p = ρw ψ.
 //!
 //! Time step ([`FluidWorld::stable_dt`]): Δt ≤ CFL · min(Δx/|u|max, Δz/|w|max) and the explicit
 //! viscous limit Δt ≤ 1/(2ν(1/Δx² + 1/Δz²)) (with a safety factor 0.8).
 
+pub mod direct;
 pub mod grid;
 pub mod pressure;
 pub mod setups;
@@ -308,6 +311,16 @@ impl FluidWorld {
     /// Steps taken.
     pub fn step_count(&self) -> u64 {
         self.step
+    }
+
+    /// Whether the pressure solves start with the direct solve ([`direct`]; otherwise MGPCG alone).
+    pub fn pressure_direct(&self) -> bool {
+        self.solver.is_direct()
+    }
+
+    /// Drops the direct solve: MGPCG alone from now on (for comparing the two).
+    pub fn use_multigrid_only(&mut self) {
+        self.solver = self.solver.clone().without_direct();
     }
 
     /// Multigrid levels of the pressure solver.

@@ -1,5 +1,7 @@
 //! Pressure Poisson solver: multigrid-preconditioned conjugate gradients (MGPCG) on the cell-centred
-//! MAC grid, for any grid size (elongated, odd, non-power-of-two).
+//! MAC grid, for any grid size (elongated, odd, non-power-of-two). On grids with walls all round and
+//! few cells along z (the tanks) a solve starts with the direct solve of [`super::direct`], whose
+//! residual is at round-off; CG takes over from its result only if that misses the tolerance.
 //!
 //! Solves `A ψ = b` with `A ψ_ij = Σ_nb (ψ_ij − ψ_nb)/h²` (the negative five-point Laplacian; a wall
 //! removes its neighbour, i.e. homogeneous Neumann, a periodic side wraps). With Neumann walls all
@@ -30,6 +32,7 @@
 //! and additions that do not wait on each other; the vector updates of CG are done in the same
 //! pass as the sums that follow them.
 
+use super::direct::{CosineSolver, DIRECT_MAX_NZ};
 use crate::math::Real;
 
 /// Errors of the pressure solver.
@@ -642,6 +645,12 @@ impl BandedCholesky {
     }
 }
 
+/// Whether a grid of `nz` cells along z (periodic along x or not) is solved by the direct solve of
+/// [`super::direct`]: walls all round and at most [`DIRECT_MAX_NZ`] cells along z.
+pub fn solves_directly(nz: usize, periodic_x: bool) -> bool {
+    !periodic_x && nz <= DIRECT_MAX_NZ
+}
+
 /// Statistics of one solve.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct SolveStats {
@@ -651,6 +660,8 @@ pub struct SolveStats {
     pub initial_residual: Real,
     /// Relative residual at the end.
     pub final_residual: Real,
+    /// The direct solve was used (CG iterations, if any, followed it).
+    pub direct: bool,
 }
 
 impl SolveStats {
@@ -668,6 +679,8 @@ impl SolveStats {
 pub struct PressureSolver {
     levels: Vec<Level>,
     coarse: Option<BandedCholesky>,
+    /// The direct solve, on grids where it applies and is the cheaper (`None` elsewhere).
+    direct: Option<CosineSolver>,
     /// Cell area of the finest grid (m²): `M = area · A`.
     area: Real,
     /// Relative residual target.
@@ -804,9 +817,11 @@ impl PressureSolver {
         }
         let coarse = BandedCholesky::new(lv.last().expect("at least one level"));
         let n = nx * nz;
+        let direct = solves_directly(nz, periodic_x).then(|| CosineSolver::new(nx, nz, dx, dz));
         Ok(Self {
             levels: lv,
             coarse,
+            direct,
             area: dx * dz,
             tolerance: 1e-10,
             max_iterations: 200,
@@ -816,6 +831,17 @@ impl PressureSolver {
             p: vec![0.0; n],
             q: vec![0.0; n],
         })
+    }
+
+    /// The same solver without the direct solve: MGPCG on every grid (for comparing the two).
+    pub fn without_direct(mut self) -> Self {
+        self.direct = None;
+        self
+    }
+
+    /// Whether solves start with the direct solve ([`super::direct`]) on this grid.
+    pub fn is_direct(&self) -> bool {
+        self.direct.is_some()
     }
 
     /// Number of multigrid levels.
@@ -936,9 +962,31 @@ impl PressureSolver {
             iterations: 0,
             initial_residual: initial,
             final_residual: initial,
+            direct: false,
         };
         if initial <= self.tolerance {
             return Ok(stats);
+        }
+        if let Some(direct) = self.direct.as_mut() {
+            // x += M⁻¹ r, then the residual of the result: at round-off, so CG only takes over if
+            // it is not (it starts from this x).
+            direct.solve(&self.r, &mut self.z);
+            for (xi, zi) in x.iter_mut().zip(&self.z) {
+                *xi += zi;
+            }
+            let mut r = std::mem::take(&mut self.r);
+            self.levels[0].apply(x, &mut r);
+            let rr = lane_sum(r.len(), |k| {
+                r[k] = b[k] - r[k];
+                r[k] * r[k]
+            });
+            self.r = r;
+            stats.direct = true;
+            stats.final_residual = rr.sqrt() / bnorm;
+            if stats.final_residual <= self.tolerance {
+                remove_mean(x);
+                return Ok(stats);
+            }
         }
         let mut rz = self.precondition();
         self.p.copy_from_slice(&self.z);

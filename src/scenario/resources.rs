@@ -2,9 +2,10 @@
 //! they take, and the number of DEM steps the run implies, so that a run far beyond the machine is
 //! refused, and one far beyond the default is announced, before any time is spent.
 //!
-//! The memory figures are estimates from the solvers' arrays: about 30 arrays of `f64` per fluid
+//! The memory figures are estimates from the solvers' arrays: about 34 arrays of `f64` per fluid
 //! cell (velocities, densities, forcing, the projection's scratch, the multigrid levels — 4/3 of the
-//! finest —, the coupling transfers and the recorded field), and about 600 bytes per grain (state,
+//! finest —, the direct pressure solve's four where it applies, the coupling transfers and the
+//! recorded field), and about 600 bytes per grain (state,
 //! the integration's per-grain constants, neighbour list with contact history and the reaction
 //! jobs' arrays: 452 bytes a grain measured at a million grains on two threads, plus the exchanged
 //! messages; with rolling resistance each pair also keeps its rolling constants, 32 bytes, about 120
@@ -14,7 +15,7 @@ use super::Scenario;
 use crate::math::Real;
 
 /// Bytes estimated per fluid cell.
-pub const BYTES_PER_CELL: f64 = 30.0 * 8.0;
+pub const BYTES_PER_CELL: f64 = 34.0 * 8.0;
 /// Bytes estimated per grain.
 pub const BYTES_PER_GRAIN: f64 = 600.0;
 

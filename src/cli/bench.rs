@@ -327,13 +327,20 @@ fn bench_fluid(cells: usize, steps: u64, tolerance: f64) -> anyhow::Result<()> {
     let rate = c.rate(&tally);
     println!("dumpsim bench fluid: cavity Re = 1000, {cells}x{cells} cells, lid CFL 0.5, {steps} steps, pressure to relative residual {tolerance:.0e}, one thread");
     println!(
-        "  {steps} steps in {:.3} s = {:.3} M cell-steps/s; pressure {:.1} % of the time ({}, worst convergence factor {:.3} per cycle, {} levels); advection+diffusion {:.1} %",
+        "  {steps} steps in {:.3} s = {:.3} M cell-steps/s; pressure {:.1} % of the time ({}); advection+diffusion {:.1} %",
         tally.secs,
         rate / 1e6,
         100.0 * tally.pressure / tally.secs,
-        pressure_label(c.f.pressure_direct(), tally.iterations as f64 / steps as f64),
-        tally.worst_factor,
-        c.f.multigrid_depth(),
+        if tally.iterations == 0 {
+            pressure_label(c.f.pressure_direct(), 0.0)
+        } else {
+            format!(
+                "{}, worst convergence factor {:.3} per cycle, {} levels",
+                pressure_label(c.f.pressure_direct(), tally.iterations as f64 / steps as f64),
+                tally.worst_factor,
+                c.f.multigrid_depth()
+            )
+        },
         100.0 * tally.momentum / tally.secs
     );
     Ok(())

@@ -28,9 +28,11 @@
 
 use crate::math::Real;
 
-/// Most cells along z for which the direct solve is used (the transforms cost `2 n_z` multiply–adds
-/// a cell against several hundred operations a cell for the ten or so MGPCG cycles it replaces).
-pub const DIRECT_MAX_NZ: usize = 128;
+/// Most cells along z for which the direct solve is used. Its transforms cost `n_z` multiply–adds a
+/// cell, the MGPCG cycles it replaces a fixed count: in `bench fluid --cells N` (square cavities,
+/// one thread, each pair one after the other) the direct solve ran at 1.6–1.8 times MGPCG's rate at
+/// N = 128, 1.3 at 192, 1.1–1.2 at 256, 0.96–1.06 at 320 and 0.88–0.90 at 384.
+pub const DIRECT_MAX_NZ: usize = 256;
 
 /// The direct solver for one grid.
 #[derive(Debug, Clone)]

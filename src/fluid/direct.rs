@@ -213,7 +213,7 @@ impl CosineSolver {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::fluid::pressure::PressureSolver;
+    use crate::fluid::pressure::{remove_mean, PressureSolver};
 
     /// The cell-centred cosine mode (p, q), an eigenfunction of the discrete operator.
     fn mode(nx: usize, nz: usize, p: usize, q: usize) -> Vec<Real> {
@@ -225,12 +225,6 @@ mod tests {
                     * (pi * q as Real * (j + 0.5) / nz as Real).cos()
             })
             .collect()
-    }
-
-    fn centred(mut v: Vec<Real>) -> Vec<Real> {
-        let m = v.iter().sum::<Real>() / v.len() as Real;
-        v.iter_mut().for_each(|x| *x -= m);
-        v
     }
 
     fn max_abs(v: &[Real]) -> Real {
@@ -259,7 +253,7 @@ mod tests {
                 let r: Vec<Real> = psi.iter().map(|v| dx * dz * eig * v).collect();
                 let mut x = vec![0.0; nx * nz];
                 s.solve(&r, &mut x);
-                let x = centred(x);
+                remove_mean(&mut x);
                 let err: Vec<Real> = x.iter().zip(&psi).map(|(a, b)| a - b).collect();
                 assert!(
                     max_abs(&err) < 1e-11,

@@ -734,7 +734,7 @@ fn mean(v: &[Real]) -> Real {
     lane_sum(v.len(), |k| v[k]) / v.len() as Real
 }
 
-fn remove_mean(v: &mut [Real]) {
+pub(crate) fn remove_mean(v: &mut [Real]) {
     let m = mean(v);
     for x in v.iter_mut() {
         *x -= m;
@@ -945,19 +945,25 @@ impl PressureSolver {
         result
     }
 
+    /// Sets `r = b − M x` on the finest grid and returns `r · r`.
+    fn residual_of(&mut self, b: &[Real], x: &[Real]) -> Real {
+        let mut r = std::mem::take(&mut self.r);
+        self.levels[0].apply(x, &mut r);
+        let rr = lane_sum(r.len(), |k| {
+            r[k] = b[k] - r[k];
+            r[k] * r[k]
+        });
+        self.r = r;
+        rr
+    }
+
     fn solve_scaled(&mut self, b: &[Real], x: &mut [Real]) -> Result<SolveStats, PressureError> {
         let bnorm = dot(b, b).sqrt();
         if bnorm == 0.0 {
             x.iter_mut().for_each(|v| *v = 0.0);
             return Ok(SolveStats::default());
         }
-        let mut r = std::mem::take(&mut self.r);
-        self.levels[0].apply(x, &mut r);
-        for (ri, bi) in r.iter_mut().zip(b.iter()) {
-            *ri = bi - *ri;
-        }
-        self.r = r;
-        let initial = dot(&self.r, &self.r).sqrt() / bnorm;
+        let initial = self.residual_of(b, x).sqrt() / bnorm;
         let mut stats = SolveStats {
             iterations: 0,
             initial_residual: initial,
@@ -974,15 +980,8 @@ impl PressureSolver {
             for (xi, zi) in x.iter_mut().zip(&self.z) {
                 *xi += zi;
             }
-            let mut r = std::mem::take(&mut self.r);
-            self.levels[0].apply(x, &mut r);
-            let rr = lane_sum(r.len(), |k| {
-                r[k] = b[k] - r[k];
-                r[k] * r[k]
-            });
-            self.r = r;
             stats.direct = true;
-            stats.final_residual = rr.sqrt() / bnorm;
+            stats.final_residual = self.residual_of(b, x).sqrt() / bnorm;
             if stats.final_residual <= self.tolerance {
                 remove_mean(x);
                 return Ok(stats);

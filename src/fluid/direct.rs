@@ -21,7 +21,10 @@
 //! Cost per solve: the two transforms, dense in rows that run along x (each a contiguous
 //! `row_k += v_k(j) row_j`), `n_z` multiply–adds a cell together since `v_k(n_z − 1 − j) = (−1)^k
 //! v_k(j)` lets the even modes use the sums of mirrored rows and the odd ones their differences;
-//! and `≈ 4` a cell for the eliminations. No iteration; the residual is at round-off (≈ 1e-12 of
+//! and `≈ 4` a cell for the eliminations. The transforms run in blocks of four modes (or rows)
+//! by four or eight cells whose sums stay in registers while the input rows stream past, and four
+//! eliminations run side by side (each alone is a chain of dependent operations); every sum keeps
+//! its terms and their order, so the blocking does not change the bits. No iteration; the residual is at round-off (≈ 1e-12 of
 //! ‖b‖ on the tank grids). Used where it is cheaper than the multigrid (few cells
 //! along z: [`DIRECT_MAX_NZ`]); the operations and their order depend on the grid only, so the same
 //! bits on every run.
@@ -34,43 +37,190 @@ use crate::math::Real;
 /// N = 128, 1.3 at 192, 1.1–1.2 at 256, 0.96–1.06 at 320 and 0.88–0.90 at 384.
 pub const DIRECT_MAX_NZ: usize = 256;
 
+/// Modes (forward) or rows (inverse) a block of the transforms produces at once, and modes
+/// eliminated side by side.
+const BLOCK: usize = 4;
+/// Cells along x a block of the transforms keeps in registers at once: with AVX2 two registers a
+/// sum, else two of SSE2's (measured on 400 × 100: 8 and 4 cells were the fastest of 2–16).
+const LANES_AVX2: usize = 8;
+const LANES: usize = 4;
+
+/// One block of a transform: up to [`BLOCK`] outputs, each a sum over the same input rows with
+/// its own coefficients (`coef[t][m]` for input row t and output m; unused outputs have zeros).
+#[derive(Debug, Clone)]
+struct Block {
+    /// The output rows (modes in the forward transform, rows j < n_z/2 in the inverse).
+    outputs: Vec<usize>,
+    coef: Vec<[Real; BLOCK]>,
+}
+
 /// The direct solver for one grid.
 #[derive(Debug, Clone)]
 pub struct CosineSolver {
     nx: usize,
     nz: usize,
-    /// `basis[k * nz + j] = v_k(j)`.
-    basis: Vec<Real>,
+    /// Forward transform: blocks of even modes (over the sums of mirrored rows, then the middle
+    /// row of an odd n_z) and of odd modes (over their differences); coefficients `v_k(j)/V`.
+    forward_even: Vec<Block>,
+    forward_odd: Vec<Block>,
+    /// Inverse transform: blocks of rows j < n_z/2 (and the middle row of an odd n_z, alone in the
+    /// last blocks), over the even modes and over the odd modes; coefficients `v_k(j)`.
+    inverse_even: Vec<Block>,
+    inverse_odd: Vec<Block>,
     /// Per mode k and cell i: `1/m_i`, the reciprocal of Thomas's pivot (`nx` values a mode).
     inv_pivot: Vec<Real>,
     /// Per mode k and cell i: `c'_i = a/m_i`, the eliminated super-diagonal.
     upper: Vec<Real>,
     /// The off-diagonal of `T_x`, `a = −1/Δx²`.
     off: Real,
-    /// `1/V`.
-    inv_area: Real,
     /// The transformed right-hand side, then the modes' solutions (`nx` values a mode).
     hat: Vec<Real>,
-    /// The sums then the differences of mirrored rows (`n_z/2` rows each); in the inverse, the even
-    /// then the odd modes' sums.
+    /// The sums of mirrored rows (and an odd n_z's middle row after them), then their differences.
     mirror: Vec<Real>,
+}
+
+/// Blocks of [`BLOCK`] outputs: output `outputs[m]` takes `coef(t, outputs[m])` for input row t
+/// (`rows` input rows).
+fn blocks(outputs: &[usize], rows: usize, coef: impl Fn(usize, usize) -> Real) -> Vec<Block> {
+    outputs
+        .chunks(BLOCK)
+        .map(|o| Block {
+            outputs: o.to_vec(),
+            coef: (0..rows)
+                .map(|t| {
+                    let mut c = [0.0; BLOCK];
+                    for (m, &k) in o.iter().enumerate() {
+                        c[m] = coef(t, k);
+                    }
+                    c
+                })
+                .collect(),
+        })
+        .collect()
+}
+
+/// The [`BLOCK`] sums `Σ_t coef[t][m] · input_t[i0 + w]` for `W` cells from `i0`, input row t at
+/// `input[(first + t·step)·nx..]`, each summed from +0 in ascending t (the order of the rows, so
+/// the bits do not depend on the blocking).
+#[inline(always)]
+fn sums<const W: usize>(
+    coef: &[[Real; BLOCK]],
+    input: &[Real],
+    (first, step, nx): (usize, usize, usize),
+    i0: usize,
+) -> [[Real; W]; BLOCK] {
+    let mut acc = [[0.0; W]; BLOCK];
+    for (t, c) in coef.iter().enumerate() {
+        let at = (first + t * step) * nx + i0;
+        let r: &[Real; W] = input[at..at + W].try_into().expect("W cells");
+        for m in 0..BLOCK {
+            for w in 0..W {
+                acc[m][w] += c[m] * r[w];
+            }
+        }
+    }
+    acc
+}
+
+/// Thomas's elimination with the pivots computed once, for `G` modes side by side.
+struct Thomas<'a> {
+    inv_pivot: &'a [Real],
+    upper: &'a [Real],
+    off: Real,
+    nx: usize,
+}
+
+impl Thomas<'_> {
+    /// Solves modes `k0..k0 + G` in place in `y` (`nx` values a mode), from cell `first` on.
+    #[inline(always)]
+    fn solve<const G: usize>(&self, y: &mut [Real], k0: usize, first: usize) {
+        let nx = self.nx;
+        let (y, inv, up) = (
+            &mut y[k0 * nx..(k0 + G) * nx],
+            &self.inv_pivot[k0 * nx..(k0 + G) * nx],
+            &self.upper[k0 * nx..(k0 + G) * nx],
+        );
+        let mut prev = [0.0; G];
+        for i in first..nx {
+            for (g, p) in prev.iter_mut().enumerate() {
+                let c = g * nx + i;
+                *p = (y[c] - self.off * *p) * inv[c];
+                y[c] = *p;
+            }
+        }
+        let mut next = [0.0; G];
+        for i in (first..nx).rev() {
+            for (g, n) in next.iter_mut().enumerate() {
+                let c = g * nx + i;
+                *n = y[c] - up[c] * *n;
+                y[c] = *n;
+            }
+        }
+    }
+}
+
+impl Block {
+    /// The forward transform's modes of this block at `W` cells from `i0`, into `hat`.
+    #[inline(always)]
+    fn forward<const W: usize>(
+        &self,
+        input: &[Real],
+        layout: (usize, usize, usize),
+        hat: &mut [Real],
+        i0: usize,
+    ) {
+        let nx = layout.2;
+        let acc = sums::<W>(&self.coef, input, layout, i0);
+        for (m, &k) in self.outputs.iter().enumerate() {
+            hat[k * nx + i0..][..W].copy_from_slice(&acc[m]);
+        }
+    }
+
+    /// The inverse transform's rows of the blocks `e` (even modes) and `o` (odd modes, the same rows;
+    /// `None` for an odd n_z's middle row) at `W` cells from `i0`: `x_j = E_j + O_j` and
+    /// `x_{n_z−1−j} = E_j − O_j`.
+    #[inline(always)]
+    fn inverse<const W: usize>(
+        e: &Block,
+        o: Option<&Block>,
+        hat: &[Real],
+        (nx, nz): (usize, usize),
+        x: &mut [Real],
+        i0: usize,
+    ) {
+        let acc_e = sums::<W>(&e.coef, hat, (0, 2, nx), i0);
+        match o {
+            Some(o) => {
+                let acc_o = sums::<W>(&o.coef, hat, (1, 2, nx), i0);
+                for (m, &j) in e.outputs.iter().enumerate() {
+                    let (lo, hi) = (j * nx + i0, (nz - 1 - j) * nx + i0);
+                    for w in 0..W {
+                        x[lo + w] = acc_e[m][w] + acc_o[m][w];
+                        x[hi + w] = acc_e[m][w] - acc_o[m][w];
+                    }
+                }
+            }
+            None => {
+                for (m, &j) in e.outputs.iter().enumerate() {
+                    x[j * nx + i0..][..W].copy_from_slice(&acc_e[m]);
+                }
+            }
+        }
+    }
 }
 
 impl CosineSolver {
     /// The solver for `nx` × `nz` cells of `dx` × `dz` (both at least 2 cells).
     pub fn new(nx: usize, nz: usize, dx: Real, dz: Real) -> Self {
         let pi = std::f64::consts::PI;
-        let mut basis = vec![0.0; nz * nz];
-        for k in 0..nz {
+        let v = |k: usize, j: usize| {
             let c = if k == 0 {
                 (1.0 / nz as Real).sqrt()
             } else {
                 (2.0 / nz as Real).sqrt()
             };
-            for j in 0..nz {
-                basis[k * nz + j] = c * (pi * k as Real * (j as Real + 0.5) / nz as Real).cos();
-            }
-        }
+            c * (pi * k as Real * (j as Real + 0.5) / nz as Real).cos()
+        };
         let idx2 = 1.0 / (dx * dx);
         let off = -idx2;
         let mut inv_pivot = vec![0.0; nz * nx];
@@ -95,116 +245,130 @@ impl CosineSolver {
                 prev_upper = upper[row + i];
             }
         }
+        let inv_area = 1.0 / (dx * dz);
+        let half = nz / 2;
+        let odd_nz = nz % 2 == 1;
+        let even: Vec<usize> = (0..nz).step_by(2).collect();
+        let odd: Vec<usize> = (1..nz).step_by(2).collect();
+        // The forward sums run over rows j (sums, then the middle row), the inverse ones over
+        // modes of one parity in ascending order.
+        let forward_even = blocks(&even, half + usize::from(odd_nz), |j, k| v(k, j) * inv_area);
+        let forward_odd = blocks(&odd, half, |j, k| v(k, j) * inv_area);
+        let rows: Vec<usize> = (0..half).collect();
+        let mut inverse_even = blocks(&rows, even.len(), |t, j| v(2 * t, j));
+        let inverse_odd = blocks(&rows, odd.len(), |t, j| v(2 * t + 1, j));
+        if odd_nz {
+            inverse_even.extend(blocks(&[half], even.len(), |t, j| v(2 * t, j)));
+        }
         Self {
             nx,
             nz,
-            basis,
+            forward_even,
+            forward_odd,
+            inverse_even,
+            inverse_odd,
             inv_pivot,
             upper,
             off,
-            inv_area: 1.0 / (dx * dz),
             hat: vec![0.0; nx * nz],
-            mirror: vec![0.0; 2 * (nz / 2) * nx],
+            mirror: vec![0.0; (2 * half + usize::from(odd_nz)) * nx],
         }
     }
 
     /// `x = M⁻¹ r` up to a constant (`r` of zero sum, row-major along x; `x` is overwritten).
+    ///
+    /// Compiled a second time for AVX2 and chosen at run time where the processor has it: the same
+    /// IEEE operations in the same order (Rust never fuses a multiply and an add on its own), so
+    /// the same bits on either path.
     pub fn solve(&mut self, r: &[Real], x: &mut [Real]) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the processor has the feature the function is compiled for (checked above).
+            return unsafe { self.solve_avx2(r, x) };
+        }
+        self.solve_here::<LANES>(r, x)
+    }
+
+    /// [`CosineSolver::solve`] with AVX2 enabled.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn solve_avx2(&mut self, r: &[Real], x: &mut [Real]) {
+        self.solve_here::<LANES_AVX2>(r, x)
+    }
+
+    /// The solve, `W` cells at a time in the transforms, inlined into the build's baseline and the
+    /// AVX2 variants.
+    #[inline(always)]
+    fn solve_here<const W: usize>(&mut self, r: &[Real], x: &mut [Real]) {
         let (nx, nz) = (self.nx, self.nz);
         let (r, x) = (&r[..nx * nz], &mut x[..nx * nz]);
         let half = nz / 2;
+        let odd_nz = nz % 2 == 1;
+        let sums_rows = half + usize::from(odd_nz);
         // v_k(n_z − 1 − j) = (−1)^k v_k(j): the even modes need only the sums of mirrored rows, the
         // odd ones their differences (and an odd n_z's middle row enters the even modes only).
-        for j in 0..half {
-            let (lo, hi) = (
-                &r[j * nx..(j + 1) * nx],
-                &r[(nz - 1 - j) * nx..(nz - j) * nx],
-            );
-            let (sum, diff) = self.mirror.split_at_mut(half * nx);
-            let (s, d) = (
-                &mut sum[j * nx..(j + 1) * nx],
-                &mut diff[j * nx..(j + 1) * nx],
-            );
-            for i in 0..nx {
-                s[i] = lo[i] + hi[i];
-                d[i] = lo[i] - hi[i];
-            }
-        }
-        // r̂_k = Σ_j v_k(j) r_j / V, row by row.
-        for k in 0..nz {
-            let out = &mut self.hat[k * nx..(k + 1) * nx];
-            let v = &self.basis[k * nz..(k + 1) * nz];
-            let rows = if k % 2 == 0 {
-                &self.mirror[..half * nx]
-            } else {
-                &self.mirror[half * nx..]
-            };
-            out.fill(0.0);
-            for (j, &vkj) in v[..half].iter().enumerate() {
-                let s = vkj * self.inv_area;
-                for (o, &rj) in out.iter_mut().zip(&rows[j * nx..(j + 1) * nx]) {
-                    *o += s * rj;
+        {
+            let (sum, diff) = self.mirror.split_at_mut(sums_rows * nx);
+            for j in 0..half {
+                let (lo, hi) = (
+                    &r[j * nx..(j + 1) * nx],
+                    &r[(nz - 1 - j) * nx..(nz - j) * nx],
+                );
+                let (s, d) = (
+                    &mut sum[j * nx..(j + 1) * nx],
+                    &mut diff[j * nx..(j + 1) * nx],
+                );
+                for i in 0..nx {
+                    s[i] = lo[i] + hi[i];
+                    d[i] = lo[i] - hi[i];
                 }
             }
-            if nz % 2 == 1 && k % 2 == 0 {
-                let s = v[half] * self.inv_area;
-                for (o, &rj) in out.iter_mut().zip(&r[half * nx..(half + 1) * nx]) {
-                    *o += s * rj;
+            if odd_nz {
+                sum[half * nx..(half + 1) * nx].copy_from_slice(&r[half * nx..(half + 1) * nx]);
+            }
+        }
+        // r̂_k = Σ_j v_k(j) r_j / V, over the sums for the even modes and the differences for the
+        // odd ones.
+        let full = nx - nx % W;
+        for (blocks, first) in [(&self.forward_even, 0), (&self.forward_odd, sums_rows)] {
+            for b in blocks {
+                let layout = (first, 1, nx);
+                for i0 in (0..full).step_by(W) {
+                    b.forward::<W>(&self.mirror, layout, &mut self.hat, i0);
+                }
+                for i0 in full..nx {
+                    b.forward::<1>(&self.mirror, layout, &mut self.hat, i0);
                 }
             }
         }
-        // (T_x + μ_k) y_k = r̂_k, in place.
-        for k in 0..nz {
-            let first = usize::from(k == 0);
-            let y = &mut self.hat[k * nx..(k + 1) * nx];
-            let inv = &self.inv_pivot[k * nx..(k + 1) * nx];
-            let up = &self.upper[k * nx..(k + 1) * nx];
-            let mut prev = 0.0;
-            for i in first..nx {
-                prev = (y[i] - self.off * prev) * inv[i];
-                y[i] = prev;
-            }
-            let mut next = 0.0;
-            for i in (first..nx).rev() {
-                next = y[i] - up[i] * next;
-                y[i] = next;
-            }
-            if first == 1 {
-                y[0] = 0.0;
-            }
+        // (T_x + μ_k) y_k = r̂_k, in place: mode 0 from cell 1, then the others [`BLOCK`] at a time
+        // (independent eliminations side by side).
+        let t = Thomas {
+            inv_pivot: &self.inv_pivot,
+            upper: &self.upper,
+            off: self.off,
+            nx,
+        };
+        t.solve::<1>(&mut self.hat, 0, 1);
+        self.hat[0] = 0.0;
+        let mut k = 1;
+        while k + BLOCK <= nz {
+            t.solve::<BLOCK>(&mut self.hat, k, 0);
+            k += BLOCK;
+        }
+        while k < nz {
+            t.solve::<1>(&mut self.hat, k, 0);
+            k += 1;
         }
         // x_j = E_j + O_j and x_{n_z−1−j} = E_j − O_j, E and O the sums over the even and the odd
-        // modes of v_k(j) y_k.
-        for j in 0..half {
-            let (even, odd) = self.mirror.split_at_mut(half * nx);
-            let (e, o) = (
-                &mut even[j * nx..(j + 1) * nx],
-                &mut odd[j * nx..(j + 1) * nx],
-            );
-            e.fill(0.0);
-            o.fill(0.0);
-            for k in 0..nz {
-                let vkj = self.basis[k * nz + j];
-                let out = if k % 2 == 0 { &mut *e } else { &mut *o };
-                for (t, &yk) in out.iter_mut().zip(&self.hat[k * nx..(k + 1) * nx]) {
-                    *t += vkj * yk;
-                }
+        // modes of v_k(j) y_k (an odd n_z's middle row is E alone).
+        for (q, e) in self.inverse_even.iter().enumerate() {
+            let o = self.inverse_odd.get(q).filter(|o| o.outputs == e.outputs);
+            for i0 in (0..full).step_by(W) {
+                Block::inverse::<W>(e, o, &self.hat, (nx, nz), x, i0);
             }
-            let (low, high) = x.split_at_mut((nz - 1 - j) * nx);
-            let (lo, hi) = (&mut low[j * nx..(j + 1) * nx], &mut high[..nx]);
-            for i in 0..nx {
-                lo[i] = e[i] + o[i];
-                hi[i] = e[i] - o[i];
-            }
-        }
-        if nz % 2 == 1 {
-            let out = &mut x[half * nx..(half + 1) * nx];
-            out.fill(0.0);
-            for k in (0..nz).step_by(2) {
-                let vkj = self.basis[k * nz + half];
-                for (t, &yk) in out.iter_mut().zip(&self.hat[k * nx..(k + 1) * nx]) {
-                    *t += vkj * yk;
-                }
+            for i0 in full..nx {
+                Block::inverse::<1>(e, o, &self.hat, (nx, nz), x, i0);
             }
         }
     }
@@ -261,6 +425,25 @@ mod tests {
                     max_abs(&err)
                 );
             }
+        }
+    }
+
+    #[test]
+    fn direct_solve_gives_the_same_bits_on_the_baseline_and_the_avx2_paths() {
+        // Where the processor has no AVX2 both calls take the baseline path.
+        for (nx, nz) in [(400, 100), (401, 101), (7, 5), (2, 2)] {
+            let r: Vec<Real> = (0..nx * nz)
+                .map(|k| ((k * 7919) % 1000) as Real * 1e-3 - 0.4995)
+                .collect();
+            let mut s = CosineSolver::new(nx, nz, 0.005, 0.004);
+            let (mut wide, mut base) = (vec![0.0; nx * nz], vec![0.0; nx * nz]);
+            s.solve(&r, &mut wide);
+            s.solve_here::<LANES>(&r, &mut base);
+            let same = wide
+                .iter()
+                .zip(&base)
+                .all(|(a, b)| a.to_bits() == b.to_bits());
+            assert!(same, "{nx}x{nz}");
         }
     }
 

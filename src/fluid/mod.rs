@@ -29,7 +29,7 @@ pub mod pressure;
 pub mod setups;
 
 use crate::math::Real;
-use grid::{Field, Location, MacGrid};
+use grid::{Field, Location, MacGrid, GHOST};
 use pressure::{PressureError, PressureSolver, SolveStats};
 use serde::{Deserialize, Serialize};
 
@@ -163,22 +163,151 @@ impl Default for FluidParameters {
     }
 }
 
+/// The constants of the momentum update.
+struct Coefficients {
+    dt: Real,
+    idx: Real,
+    idz: Real,
+    idx2: Real,
+    idz2: Real,
+    nu: Real,
+}
+
+/// A velocity component's neighbours along a row: the same `n` nodes shifted by −2..2 along x and
+/// the rows −2..2 along z.
+struct Stencil<'a> {
+    west2: &'a [Real],
+    west: &'a [Real],
+    centre: &'a [Real],
+    east: &'a [Real],
+    east2: &'a [Real],
+    south2: &'a [Real],
+    south: &'a [Real],
+    north: &'a [Real],
+    north2: &'a [Real],
+}
+
+/// The other component at the four corners, for the flux across: `(a + b)/2` on the far side,
+/// `(c + d)/2` on the near side (north and south for u, east and west for w).
+struct Across<'a> {
+    a: &'a [Real],
+    b: &'a [Real],
+    c: &'a [Real],
+    d: &'a [Real],
+}
+
+/// The provisional velocity of one row of `n = out.len()` nodes: `q + Δt(−adv + ν lap + f)` with
+/// the advective fluxes along the row from the component itself and those across it advected by
+/// the other component (`ALONG_X`: u, whose own flux is along x; else w, whose own is along z),
+/// the limiter applied to every face. The terms and their order are those of the cell-by-cell
+/// form; only the loop is written so that it has no bounds checks and no branches.
+#[inline(always)]
+fn momentum_row<const VAN_LEER: bool, const ALONG_X: bool>(
+    k: &Coefficients,
+    st: &Stencil<'_>,
+    across: &Across<'_>,
+    forcing: impl Fn(usize) -> Real,
+    out: &mut [Real],
+) {
+    let n = out.len();
+    let face = |qm: Real, q0: Real, qp: Real, qpp: Real, a: Real| {
+        if VAN_LEER {
+            van_leer(qm, q0, qp, qpp, a)
+        } else if a >= 0.0 {
+            q0
+        } else {
+            qp
+        }
+    };
+    let (w2, w1, c0, e1, e2) = (
+        &st.west2[..n],
+        &st.west[..n],
+        &st.centre[..n],
+        &st.east[..n],
+        &st.east2[..n],
+    );
+    let (s2, s1, n1, n2) = (
+        &st.south2[..n],
+        &st.south[..n],
+        &st.north[..n],
+        &st.north2[..n],
+    );
+    let (aa, ab, ac, ad) = (
+        &across.a[..n],
+        &across.b[..n],
+        &across.c[..n],
+        &across.d[..n],
+    );
+    for t in 0..n {
+        let q = c0[t];
+        // Along x: faces at i ± ½.
+        let (fe, fw) = if ALONG_X {
+            let a_e = 0.5 * (q + e1[t]);
+            let a_w = 0.5 * (w1[t] + q);
+            (
+                a_e * face(w1[t], q, e1[t], e2[t], a_e),
+                a_w * face(w2[t], w1[t], q, e1[t], a_w),
+            )
+        } else {
+            let a_e = 0.5 * (aa[t] + ab[t]);
+            let a_w = 0.5 * (ac[t] + ad[t]);
+            (
+                a_e * face(w1[t], q, e1[t], e2[t], a_e),
+                a_w * face(w2[t], w1[t], q, e1[t], a_w),
+            )
+        };
+        // Along z: faces at j ± ½.
+        let (f_n, f_s) = if ALONG_X {
+            let a_n = 0.5 * (aa[t] + ab[t]);
+            let a_s = 0.5 * (ac[t] + ad[t]);
+            (
+                a_n * face(s1[t], q, n1[t], n2[t], a_n),
+                a_s * face(s2[t], s1[t], q, n1[t], a_s),
+            )
+        } else {
+            let a_n = 0.5 * (q + n1[t]);
+            let a_s = 0.5 * (s1[t] + q);
+            (
+                a_n * face(s1[t], q, n1[t], n2[t], a_n),
+                a_s * face(s2[t], s1[t], q, n1[t], a_s),
+            )
+        };
+        let adv = (fe - fw) * k.idx + (f_n - f_s) * k.idz;
+        let lap = (e1[t] - 2.0 * q + w1[t]) * k.idx2 + (n1[t] - 2.0 * q + s1[t]) * k.idz2;
+        let f = forcing(t);
+        out[t] = q + k.dt * (-adv + k.nu * lap + f);
+    }
+}
+
+/// The `n` nodes of a row from index `from`.
+#[inline(always)]
+fn nodes(r: &[Real], from: isize, n: usize) -> &[Real] {
+    &r[from as usize..][..n]
+}
+
+/// Row `j + dj` of a field, ghosts included: node i is at index i + GHOST.
+#[inline(always)]
+fn row(f: &Field, j: usize, dj: isize) -> &[Real] {
+    let k = f.idx(-(GHOST as isize), j as isize + dj);
+    &f.data[k..k + f.stride]
+}
+
 /// Van Leer TVD face value for velocity `a` across nodes q_{k−1}, q_k, q_{k+1}, q_{k+2}
 /// (face between k and k+1): the upwind value plus the harmonic-mean limited slope.
 #[inline(always)]
 fn van_leer(qm: Real, q0: Real, qp: Real, qpp: Real, a: Real) -> Real {
-    let limited = |up: Real, d1: Real, d2: Real| {
-        let pr = d1 * d2;
-        if pr > 0.0 {
-            up + pr / (d1 + d2)
-        } else {
-            up
-        }
-    };
-    if a >= 0.0 {
-        limited(q0, q0 - qm, qp - q0)
+    // Both sides computed and chosen by selects, not branches (the same operations on the chosen
+    // values, so the same bits as choosing first).
+    let forward = a >= 0.0;
+    let up = if forward { q0 } else { qp };
+    let d1 = if forward { q0 - qm } else { qp - qpp };
+    let d2 = if forward { qp - q0 } else { q0 - qp };
+    let pr = d1 * d2;
+    let limited = up + pr / (d1 + d2);
+    if pr > 0.0 {
+        limited
     } else {
-        limited(qp, qp - qpp, q0 - qp)
+        up
     }
 }
 
@@ -483,75 +612,139 @@ impl FluidWorld {
     }
 
     /// Stage 2: the provisional velocity u* (advection, diffusion, buoyancy, applied forces).
+    ///
+    /// Row by row on slices of the fields, the advection scheme chosen once per call, so that the
+    /// loops carry no bounds checks and no branches (the limiter's choices are selects) and the
+    /// compiler vectorises them; compiled a second time for AVX2 and chosen at run time where the
+    /// processor has it. Either way the same IEEE operations in the same order (Rust never fuses
+    /// a multiply and an add on its own): the same bits.
     pub fn momentum(&mut self, dt: Real) {
-        let (nx, nz) = (self.grid.nx as isize, self.grid.nz as isize);
+        let van_leer = self.params.advection == Advection::VanLeer;
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the processor has the feature the functions are compiled for (checked above).
+            unsafe {
+                if van_leer {
+                    self.momentum_avx2::<true>(dt)
+                } else {
+                    self.momentum_avx2::<false>(dt)
+                }
+            }
+            return;
+        }
+        if van_leer {
+            self.momentum_with::<true>(dt)
+        } else {
+            self.momentum_with::<false>(dt)
+        }
+    }
+
+    /// [`FluidWorld::momentum_with`] with AVX2 enabled.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn momentum_avx2<const VAN_LEER: bool>(&mut self, dt: Real) {
+        self.momentum_with::<VAN_LEER>(dt)
+    }
+
+    /// [`FluidWorld::momentum`] with van Leer's scheme (`VAN_LEER`) or first-order upwind.
+    #[inline(always)]
+    fn momentum_with<const VAN_LEER: bool>(&mut self, dt: Real) {
+        let (nx, nz) = (self.grid.nx, self.grid.nz);
         let (dx, dz) = (self.grid.dx, self.grid.dz);
         let (idx, idz) = (1.0 / dx, 1.0 / dz);
         let (idx2, idz2) = (idx * idx, idz * idz);
         let nu = self.params.viscosity;
-        let sch = self.params.advection;
         let (ax, az) = self.params.acceleration;
-        let u = &self.u;
-        let w = &self.w;
+        let (u, w) = (&self.u, &self.w);
         // u faces: interior ones (all when periodic).
         let (i0, i1) = if self.bounds.periodic_x {
             (0, nx)
         } else {
             (1, nx)
         };
+        let k = Coefficients {
+            dt,
+            idx,
+            idz,
+            idx2,
+            idz2,
+            nu,
+        };
         let us = &mut self.u_star;
         us.data.iter_mut().for_each(|v| *v = 0.0);
+        let (lo, n) = ((i0 + GHOST) as isize, i1 - i0);
+        let cut = |r, off| nodes(r, lo + off, n);
         for j in 0..nz {
-            for i in i0..i1 {
-                let q = |di: isize, dj: isize| u.at(i + di, j + dj);
-                // x fluxes at the cell centres i − ½ and i + ½.
-                let a_e = 0.5 * (q(0, 0) + q(1, 0));
-                let a_w = 0.5 * (q(-1, 0) + q(0, 0));
-                let f_e = a_e * face_value(sch, q(-1, 0), q(0, 0), q(1, 0), q(2, 0), a_e);
-                let f_w = a_w * face_value(sch, q(-2, 0), q(-1, 0), q(0, 0), q(1, 0), a_w);
-                // z fluxes at the corners j ± ½, advected by w averaged over the two cells.
-                let a_n = 0.5 * (w.at(i - 1, j + 1) + w.at(i, j + 1));
-                let a_s = 0.5 * (w.at(i - 1, j) + w.at(i, j));
-                let f_n = a_n * face_value(sch, q(0, -1), q(0, 0), q(0, 1), q(0, 2), a_n);
-                let f_s = a_s * face_value(sch, q(0, -2), q(0, -1), q(0, 0), q(0, 1), a_s);
-                let adv = (f_e - f_w) * idx + (f_n - f_s) * idz;
-                let lap = (q(1, 0) - 2.0 * q(0, 0) + q(-1, 0)) * idx2
-                    + (q(0, 1) - 2.0 * q(0, 0) + q(0, -1)) * idz2;
-                let f = ax + self.force_u.at(i, j);
-                us.set(i, j, q(0, 0) + dt * (-adv + nu * lap + f));
-            }
+            let q0 = row(u, j, 0);
+            let (wn, ws) = (row(w, j, 1), row(w, j, 0));
+            let st = Stencil {
+                west2: cut(q0, -2),
+                west: cut(q0, -1),
+                centre: cut(q0, 0),
+                east: cut(q0, 1),
+                east2: cut(q0, 2),
+                south2: cut(row(u, j, -2), 0),
+                south: cut(row(u, j, -1), 0),
+                north: cut(row(u, j, 1), 0),
+                north2: cut(row(u, j, 2), 0),
+            };
+            // u is advected across z by w averaged over the two cells at the corners j ± ½.
+            let across = Across {
+                a: cut(wn, -1),
+                b: cut(wn, 0),
+                c: cut(ws, -1),
+                d: cut(ws, 0),
+            };
+            let fu = cut(row(&self.force_u, j, 0), 0);
+            let o = us.idx(-(GHOST as isize), j as isize);
+            let out = &mut us.data[o + lo as usize..][..n];
+            momentum_row::<VAN_LEER, true>(&k, &st, &across, |t| ax + fu[t], out);
         }
         if self.bounds.periodic_x {
-            for j in 0..nz {
+            for j in 0..nz as isize {
                 let v = us.at(0, j);
-                us.set(nx, j, v);
+                us.set(nx as isize, j, v);
             }
         }
         // w faces: interior rows j = 1..nz−1.
         let g = self.params.gravity;
         let rw = self.params.density;
         let rho = &self.rho;
-        let ws = &mut self.w_star;
-        ws.data.iter_mut().for_each(|v| *v = 0.0);
+        let ws_ = &mut self.w_star;
+        ws_.data.iter_mut().for_each(|v| *v = 0.0);
+        let (lo, n) = (GHOST as isize, nx);
+        let cut = |r, off| nodes(r, lo + off, n);
         for j in 1..nz {
-            for i in 0..nx {
-                let q = |di: isize, dj: isize| w.at(i + di, j + dj);
-                let a_n = 0.5 * (q(0, 0) + q(0, 1));
-                let a_s = 0.5 * (q(0, -1) + q(0, 0));
-                let f_n = a_n * face_value(sch, q(0, -1), q(0, 0), q(0, 1), q(0, 2), a_n);
-                let f_s = a_s * face_value(sch, q(0, -2), q(0, -1), q(0, 0), q(0, 1), a_s);
-                let a_e = 0.5 * (u.at(i + 1, j - 1) + u.at(i + 1, j));
-                let a_w = 0.5 * (u.at(i, j - 1) + u.at(i, j));
-                let f_e = a_e * face_value(sch, q(-1, 0), q(0, 0), q(1, 0), q(2, 0), a_e);
-                let f_w = a_w * face_value(sch, q(-2, 0), q(-1, 0), q(0, 0), q(1, 0), a_w);
-                let adv = (f_e - f_w) * idx + (f_n - f_s) * idz;
-                let lap = (q(1, 0) - 2.0 * q(0, 0) + q(-1, 0)) * idx2
-                    + (q(0, 1) - 2.0 * q(0, 0) + q(0, -1)) * idz2;
-                let rho_face = 0.5 * (rho.at(i, j - 1) + rho.at(i, j));
+            let q0 = row(w, j, 0);
+            let (u0, us_) = (row(u, j, 0), row(u, j, -1));
+            let st = Stencil {
+                west2: cut(q0, -2),
+                west: cut(q0, -1),
+                centre: cut(q0, 0),
+                east: cut(q0, 1),
+                east2: cut(q0, 2),
+                south2: cut(row(w, j, -2), 0),
+                south: cut(row(w, j, -1), 0),
+                north: cut(row(w, j, 1), 0),
+                north2: cut(row(w, j, 2), 0),
+            };
+            // w is advected across x by u averaged over the two cells at the corners i ± ½.
+            let across = Across {
+                a: cut(us_, 1),
+                b: cut(u0, 1),
+                c: cut(us_, 0),
+                d: cut(u0, 0),
+            };
+            let (r0, rs) = (cut(row(rho, j, 0), 0), cut(row(rho, j, -1), 0));
+            let fw = cut(row(&self.force_w, j, 0), 0);
+            let o = ws_.idx(-(GHOST as isize), j as isize);
+            let out = &mut ws_.data[o + lo as usize..][..n];
+            let forcing = |t: usize| {
+                let rho_face = 0.5 * (rs[t] + r0[t]);
                 let buoy = -g * (rho_face - rw) / rw;
-                let f = az + buoy + self.force_w.at(i, j);
-                ws.set(i, j, q(0, 0) + dt * (-adv + nu * lap + f));
-            }
+                az + buoy + fw[t]
+            };
+            momentum_row::<VAN_LEER, false>(&k, &st, &across, forcing, out);
         }
     }
 
@@ -646,5 +839,62 @@ impl FluidWorld {
             }
         }
         0.5 * self.params.density * e * a
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn momentum_gives_the_same_bits_on_the_baseline_and_the_avx2_paths() {
+        // Where the processor has no AVX2 both calls take the baseline path.
+        for periodic_x in [false, true] {
+            for advection in [Advection::VanLeer, Advection::Upwind] {
+                let grid = MacGrid {
+                    nx: 37,
+                    nz: 23,
+                    dx: 0.005,
+                    dz: 0.004,
+                };
+                let bounds = Boundaries {
+                    periodic_x,
+                    ..Boundaries::tank()
+                };
+                let params = FluidParameters {
+                    advection,
+                    ..Default::default()
+                };
+                let mut f = FluidWorld::new(grid, params, bounds).unwrap();
+                let mut rng = crate::rng::SplitMix64::new(7);
+                for v in f.u.data.iter_mut().chain(f.w.data.iter_mut()) {
+                    *v = rng.normal();
+                }
+                for v in f.rho.data.iter_mut() {
+                    *v = 998.2 + 10.0 * rng.normal();
+                }
+                for v in f.force_u.data.iter_mut().chain(f.force_w.data.iter_mut()) {
+                    *v = rng.normal();
+                }
+                f.fill_ghosts();
+                let mut base = f.clone();
+                f.momentum(1e-3);
+                match advection {
+                    Advection::VanLeer => base.momentum_with::<true>(1e-3),
+                    Advection::Upwind => base.momentum_with::<false>(1e-3),
+                }
+                let same = |a: &Field, b: &Field| {
+                    a.data
+                        .iter()
+                        .zip(&b.data)
+                        .all(|(x, y)| x.to_bits() == y.to_bits())
+                };
+                let case = format!("periodic {periodic_x}, {advection:?}");
+                assert!(same(&f.u_star, &base.u_star), "u*: {case}");
+                assert!(same(&f.w_star, &base.w_star), "w*: {case}");
+                // The update did something (a field of zeros would compare equal too).
+                assert!(f.u_star.data.iter().any(|v| *v != 0.0), "{case}");
+            }
+        }
     }
 }

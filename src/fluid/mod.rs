@@ -279,6 +279,32 @@ fn momentum_row<const VAN_LEER: bool, const ALONG_X: bool>(
     }
 }
 
+/// The discrete divergence `(u_{i+1} − u_i)/Δx + (w_{j+1} − w_j)/Δz` of each cell, row-major,
+/// passed through `map` into `out`, row by row on slices.
+#[inline(always)]
+fn divergence_into(
+    grid: &MacGrid,
+    u: &Field,
+    w: &Field,
+    map: impl Fn(Real) -> Real,
+    out: &mut [Real],
+) {
+    let (nx, nz) = (grid.nx, grid.nz);
+    let (idx, idz) = (1.0 / grid.dx, 1.0 / grid.dz);
+    for j in 0..nz {
+        let ur = nodes(row(u, j, 0), GHOST as isize, nx + 1);
+        let (wn, ws) = (
+            nodes(row(w, j, 1), GHOST as isize, nx),
+            nodes(row(w, j, 0), GHOST as isize, nx),
+        );
+        let o = &mut out[j * nx..(j + 1) * nx];
+        for i in 0..nx {
+            let d = (ur[i + 1] - ur[i]) * idx + (wn[i] - ws[i]) * idz;
+            o[i] = map(d);
+        }
+    }
+}
+
 /// The `n` nodes of a row from index `from`.
 #[inline(always)]
 fn nodes(r: &[Real], from: isize, n: usize) -> &[Real] {
@@ -774,14 +800,8 @@ impl FluidWorld {
 
     /// Discrete divergence of (u, w) at each cell, row-major (1/s).
     pub fn divergence_of(&self, u: &Field, w: &Field) -> Vec<Real> {
-        let (nx, nz) = (self.grid.nx as isize, self.grid.nz as isize);
-        let (idx, idz) = (1.0 / self.grid.dx, 1.0 / self.grid.dz);
-        let mut d = Vec::with_capacity((nx * nz) as usize);
-        for j in 0..nz {
-            for i in 0..nx {
-                d.push((u.at(i + 1, j) - u.at(i, j)) * idx + (w.at(i, j + 1) - w.at(i, j)) * idz);
-            }
-        }
+        let mut d = vec![0.0; self.grid.nx * self.grid.nz];
+        divergence_into(&self.grid, u, w, |v| v, &mut d);
         d
     }
 
@@ -794,34 +814,45 @@ impl FluidWorld {
     pub fn project(&mut self, dt: Real) -> Result<SolveStats, FluidError> {
         let (nx, nz) = (self.grid.nx, self.grid.nz);
         let (idx, idz) = (1.0 / self.grid.dx, 1.0 / self.grid.dz);
-        let div = self.divergence_of(&self.u_star, &self.w_star);
-        for (r, d) in self.rhs.iter_mut().zip(&div) {
-            *r = -d / dt;
-        }
+        divergence_into(
+            &self.grid,
+            &self.u_star,
+            &self.w_star,
+            |d| -d / dt,
+            &mut self.rhs,
+        );
         self.solver.tolerance = self.params.tolerance;
         let stats = self.solver.solve(&mut self.rhs, &mut self.psi)?;
         let psi = &self.psi;
         std::mem::swap(&mut self.u, &mut self.u_star);
         std::mem::swap(&mut self.w, &mut self.w_star);
         let periodic = self.bounds.periodic_x;
+        // Row slices (no bounds checks in the loops): u faces 1..nx of a row take the cells on
+        // either side, w faces of row j the cells of rows j − 1 and j.
         for j in 0..nz {
-            let range = if periodic { 0..nx } else { 1..nx };
-            for i in range {
-                let im = if i == 0 { nx - 1 } else { i - 1 };
-                let g = (psi[j * nx + i] - psi[j * nx + im]) * idx;
-                let v = self.u.at(i as isize, j as isize) - dt * g;
-                self.u.set(i as isize, j as isize, v);
+            let p = &psi[j * nx..(j + 1) * nx];
+            let o = self.u.idx(0, j as isize);
+            let row = &mut self.u.data[o..o + nx + 1];
+            if periodic {
+                let g = (p[0] - p[nx - 1]) * idx;
+                row[0] -= dt * g;
+            }
+            let (faces, east, west) = (&mut row[1..nx], &p[1..nx], &p[..nx - 1]);
+            for ((v, e), w) in faces.iter_mut().zip(east).zip(west) {
+                let g = (e - w) * idx;
+                *v -= dt * g;
             }
             if periodic {
-                let v = self.u.at(0, j as isize);
-                self.u.set(nx as isize, j as isize, v);
+                row[nx] = row[0];
             }
         }
         for j in 1..nz {
-            for i in 0..nx {
-                let g = (psi[j * nx + i] - psi[(j - 1) * nx + i]) * idz;
-                let v = self.w.at(i as isize, j as isize) - dt * g;
-                self.w.set(i as isize, j as isize, v);
+            let (north, south) = (&psi[j * nx..(j + 1) * nx], &psi[(j - 1) * nx..j * nx]);
+            let o = self.w.idx(0, j as isize);
+            let faces = &mut self.w.data[o..o + nx];
+            for ((v, n), s) in faces.iter_mut().zip(north).zip(south) {
+                let g = (n - s) * idz;
+                *v -= dt * g;
             }
         }
         Ok(stats)

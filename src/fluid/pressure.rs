@@ -323,9 +323,16 @@ impl Level {
                         let (diag, s) = self.edge_terms(x, i, j);
                         out[j * nx + i] = diag * x[j * nx + i] - s;
                     }
-                    for k in j * nx + 1..(j + 1) * nx - 1 {
-                        out[k] =
-                            d * x[k] - cx * (x[k - 1] + x[k + 1]) - cz * (x[k - nx] + x[k + nx]);
+                    // Row slices: the loop has no index checks (the same sums as cell by cell).
+                    let row = j * nx;
+                    let (xd, xr, xu) = (
+                        &x[row - nx..row],
+                        &x[row..row + nx],
+                        &x[row + nx..row + 2 * nx],
+                    );
+                    let o = &mut out[row..row + nx];
+                    for i in 1..nx - 1 {
+                        o[i] = d * xr[i] - cx * (xr[i - 1] + xr[i + 1]) - cz * (xd[i] + xu[i]);
                     }
                 }
                 _ => {

@@ -32,10 +32,14 @@
 use crate::math::Real;
 
 /// Most cells along z for which the direct solve is used. Its transforms cost `n_z` multiply–adds a
-/// cell, the MGPCG cycles it replaces a fixed count: in `bench fluid --cells N` (square cavities,
-/// one thread, each pair one after the other) the direct solve ran at 1.6–1.8 times MGPCG's rate at
-/// N = 128, 1.3 at 192, 1.1–1.2 at 256, 0.96–1.06 at 320 and 0.88–0.90 at 384.
-pub const DIRECT_MAX_NZ: usize = 256;
+/// cell, the MGPCG cycles it replaces a fixed count. Measured after the transforms were blocked
+/// (one thread, one after the other): `bench fluid --cells N` (cavities at 1e-8, ~7 MGPCG
+/// iterations) ran 1.98× MGPCG's rate at N = 320 and 1.65× at 384; `bench fluid --tank 2.0,2.5`
+/// (400 × 400 and 400 × 500 cells at the dump's 1e-10, ~10 iterations) 2.46× and 2.18×. The ratio
+/// falls about as 1/n_z, so the crossover lies near 600 cells at 1e-8 and 1,000 at 1e-10. 384 is the
+/// largest measured on both (and leaves the cavity benchmark, at most 400 cells, a size that runs
+/// MGPCG).
+pub const DIRECT_MAX_NZ: usize = 384;
 
 /// Modes (forward) or rows (inverse) a block of the transforms produces at once, and modes
 /// eliminated side by side.

@@ -187,6 +187,26 @@ struct Stencil<'a> {
     north2: &'a [Real],
 }
 
+impl<'a> Stencil<'a> {
+    /// The stencil of the `n` nodes from index `lo` of row `j` of `f`.
+    #[inline(always)]
+    fn of(f: &'a Field, j: usize, lo: isize, n: usize) -> Self {
+        let q0 = row(f, j, 0);
+        let along = |dj: isize| nodes(row(f, j, dj), lo, n);
+        Self {
+            west2: nodes(q0, lo - 2, n),
+            west: nodes(q0, lo - 1, n),
+            centre: nodes(q0, lo, n),
+            east: nodes(q0, lo + 1, n),
+            east2: nodes(q0, lo + 2, n),
+            south2: along(-2),
+            south: along(-1),
+            north: along(1),
+            north2: along(2),
+        }
+    }
+}
+
 /// The other component at the four corners, for the flux across: `(a + b)/2` on the far side,
 /// `(c + d)/2` on the near side (north and south for u, east and west for w).
 struct Across<'a> {
@@ -701,19 +721,8 @@ impl FluidWorld {
         let (lo, n) = ((i0 + GHOST) as isize, i1 - i0);
         let cut = |r, off| nodes(r, lo + off, n);
         for j in 0..nz {
-            let q0 = row(u, j, 0);
             let (wn, ws) = (row(w, j, 1), row(w, j, 0));
-            let st = Stencil {
-                west2: cut(q0, -2),
-                west: cut(q0, -1),
-                centre: cut(q0, 0),
-                east: cut(q0, 1),
-                east2: cut(q0, 2),
-                south2: cut(row(u, j, -2), 0),
-                south: cut(row(u, j, -1), 0),
-                north: cut(row(u, j, 1), 0),
-                north2: cut(row(u, j, 2), 0),
-            };
+            let st = Stencil::of(u, j, lo, n);
             // u is advected across z by w averaged over the two cells at the corners j ± ½.
             let across = Across {
                 a: cut(wn, -1),
@@ -741,19 +750,8 @@ impl FluidWorld {
         let (lo, n) = (GHOST as isize, nx);
         let cut = |r, off| nodes(r, lo + off, n);
         for j in 1..nz {
-            let q0 = row(w, j, 0);
             let (u0, us_) = (row(u, j, 0), row(u, j, -1));
-            let st = Stencil {
-                west2: cut(q0, -2),
-                west: cut(q0, -1),
-                centre: cut(q0, 0),
-                east: cut(q0, 1),
-                east2: cut(q0, 2),
-                south2: cut(row(w, j, -2), 0),
-                south: cut(row(w, j, -1), 0),
-                north: cut(row(w, j, 1), 0),
-                north2: cut(row(w, j, 2), 0),
-            };
+            let st = Stencil::of(w, j, lo, n);
             // w is advected across x by u averaged over the two cells at the corners i ± ½.
             let across = Across {
                 a: cut(us_, 1),

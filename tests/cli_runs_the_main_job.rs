@@ -218,6 +218,13 @@ fn bench_fluid_tank_compares_both_tolerances_with_the_cavity_at_each() {
         text.contains("pressure to relative residual 1e-8"),
         "no cavity: {text}"
     );
+    // The iterations a step in a part of a line ("… cell-steps/s (N MGPCG iterations a step)").
+    let iterations = |part: &str| -> f64 {
+        part.split_once("cell-steps/s (")
+            .and_then(|(_, r)| r.split_whitespace().next())
+            .and_then(|n| n.parse().ok())
+            .unwrap_or_else(|| panic!("no iterations in {part}: {text}"))
+    };
     // The line of `label`: the tank's part and the cavity's iterations a step.
     let line = |label: &str| -> (String, f64) {
         let line = text
@@ -227,10 +234,6 @@ fn bench_fluid_tank_compares_both_tolerances_with_the_cavity_at_each() {
         let (tank, cavity) = line
             .split_once("the cavity beside it")
             .unwrap_or_else(|| panic!("no cavity on {line}"));
-        let iterations = |part: &str| -> f64 {
-            let (_, rest) = part.split_once("cell-steps/s (").unwrap();
-            rest.split_whitespace().next().unwrap().parse().unwrap()
-        };
         (tank.to_string(), iterations(cavity))
     };
     let (loose, tight, multigrid) = (
@@ -246,13 +249,7 @@ fn bench_fluid_tank_compares_both_tolerances_with_the_cavity_at_each() {
             "tank: {text}"
         );
     }
-    let mg: f64 = multigrid
-        .0
-        .split_once("cell-steps/s (")
-        .and_then(|(_, r)| r.split_whitespace().next())
-        .and_then(|n| n.parse().ok())
-        .unwrap_or_else(|| panic!("no MGPCG iterations on the tank: {text}"));
-    assert!(mg > 0.0, "tank, MGPCG alone: {text}");
+    assert!(iterations(&multigrid.0) > 0.0, "tank, MGPCG alone: {text}");
     assert!(loose.1 > 0.0 && tight.1 >= loose.1, "cavity: {text}");
     assert!(text.contains("the cavity at 1e-8 / this tank = "), "{text}");
 }

@@ -18,16 +18,15 @@
 //! space: `y_0(0) = 0` is pinned and its first equation, which a compatible right-hand side (zero
 //! sum) satisfies once the others are, dropped. The caller removes the mean.
 //!
-//! Cost per solve: the two transforms, dense in rows that run along x (each a contiguous
-//! `row_k += v_k(j) row_j`), `n_z` multiply–adds a cell together since `v_k(n_z − 1 − j) = (−1)^k
-//! v_k(j)` lets the even modes use the sums of mirrored rows and the odd ones their differences;
-//! and `≈ 4` a cell for the eliminations. The transforms run in blocks of four modes (or rows)
-//! by four or eight cells whose sums stay in registers while the input rows stream past, and four
-//! eliminations run side by side (each alone is a chain of dependent operations); every sum keeps
-//! its terms and their order, so the blocking does not change the bits. No iteration; the residual is at round-off (≈ 1e-12 of
-//! ‖b‖ on the tank grids). Used where it is cheaper than the multigrid (few cells
-//! along z: [`DIRECT_MAX_NZ`]); the operations and their order depend on the grid only, so the same
-//! bits on every run.
+//! Cost per solve: the two transforms, `n_z` multiply–adds a cell together since `v_k(n_z − 1 − j)
+//! = (−1)^k v_k(j)` lets the even modes use the sums of mirrored rows and the odd ones their
+//! differences, and `≈ 4` a cell for the eliminations. The transforms run in blocks of four modes
+//! (or rows) by four or eight cells whose sums stay in registers while the input rows stream past,
+//! and four eliminations run side by side (each alone is a chain of dependent operations); every
+//! sum keeps its terms and their order, so the blocking does not change the bits. No iteration; the
+//! residual is at round-off (≈ 1e-12 of ‖b‖ on the tank grids). Used where it is cheaper than the
+//! multigrid (few cells along z: [`DIRECT_MAX_NZ`]); the operations and their order depend on the
+//! grid only, so the same bits on every run.
 
 use crate::math::Real;
 
@@ -67,10 +66,9 @@ pub struct CosineSolver {
     /// row of an odd n_z) and of odd modes (over their differences); coefficients `v_k(j)/V`.
     forward_even: Vec<Block>,
     forward_odd: Vec<Block>,
-    /// Inverse transform: blocks of rows j < n_z/2 (and the middle row of an odd n_z, alone in the
-    /// last blocks), over the even modes and over the odd modes; coefficients `v_k(j)`.
-    inverse_even: Vec<Block>,
-    inverse_odd: Vec<Block>,
+    /// Inverse transform: blocks of rows j < n_z/2, each over the even modes and over the odd
+    /// modes, then for an odd n_z its middle row over the even modes alone; coefficients `v_k(j)`.
+    inverse: Vec<(Block, Option<Block>)>,
     /// Per mode k and cell i: `1/m_i`, the reciprocal of Thomas's pivot (`nx` values a mode).
     inv_pivot: Vec<Real>,
     /// Per mode k and cell i: `c'_i = a/m_i`, the eliminated super-diagonal.
@@ -259,18 +257,22 @@ impl CosineSolver {
         let forward_even = blocks(&even, half + usize::from(odd_nz), |j, k| v(k, j) * inv_area);
         let forward_odd = blocks(&odd, half, |j, k| v(k, j) * inv_area);
         let rows: Vec<usize> = (0..half).collect();
-        let mut inverse_even = blocks(&rows, even.len(), |t, j| v(2 * t, j));
         let inverse_odd = blocks(&rows, odd.len(), |t, j| v(2 * t + 1, j));
+        let mut inverse: Vec<(Block, Option<Block>)> =
+            blocks(&rows, even.len(), |t, j| v(2 * t, j))
+                .into_iter()
+                .zip(inverse_odd.into_iter().map(Some))
+                .collect();
         if odd_nz {
-            inverse_even.extend(blocks(&[half], even.len(), |t, j| v(2 * t, j)));
+            let middle = blocks(&[half], even.len(), |t, j| v(2 * t, j));
+            inverse.extend(middle.into_iter().map(|b| (b, None)));
         }
         Self {
             nx,
             nz,
             forward_even,
             forward_odd,
-            inverse_even,
-            inverse_odd,
+            inverse,
             inv_pivot,
             upper,
             off,
@@ -366,8 +368,8 @@ impl CosineSolver {
         }
         // x_j = E_j + O_j and x_{n_z−1−j} = E_j − O_j, E and O the sums over the even and the odd
         // modes of v_k(j) y_k (an odd n_z's middle row is E alone).
-        for (q, e) in self.inverse_even.iter().enumerate() {
-            let o = self.inverse_odd.get(q).filter(|o| o.outputs == e.outputs);
+        for (e, o) in &self.inverse {
+            let o = o.as_ref();
             for i0 in (0..full).step_by(W) {
                 Block::inverse::<W>(e, o, &self.hat, (nx, nz), x, i0);
             }

@@ -230,14 +230,10 @@ fn momentum_row<const VAN_LEER: bool, const ALONG_X: bool>(
     out: &mut [Real],
 ) {
     let n = out.len();
-    let face = |qm: Real, q0: Real, qp: Real, qpp: Real, a: Real| {
-        if VAN_LEER {
-            van_leer(qm, q0, qp, qpp, a)
-        } else if a >= 0.0 {
-            q0
-        } else {
-            qp
-        }
+    let scheme = if VAN_LEER {
+        Advection::VanLeer
+    } else {
+        Advection::Upwind
     };
     let (w2, w1, c0, e1, e2) = (
         &st.west2[..n],
@@ -260,38 +256,23 @@ fn momentum_row<const VAN_LEER: bool, const ALONG_X: bool>(
     );
     for t in 0..n {
         let q = c0[t];
-        // Along x: faces at i ± ½.
-        let (fe, fw) = if ALONG_X {
-            let a_e = 0.5 * (q + e1[t]);
-            let a_w = 0.5 * (w1[t] + q);
-            (
-                a_e * face(w1[t], q, e1[t], e2[t], a_e),
-                a_w * face(w2[t], w1[t], q, e1[t], a_w),
-            )
+        // The advecting velocities at the faces i ± ½ and j ± ½: the component's own average
+        // along its direction, the other component's across it.
+        let (own_far, own_near) = if ALONG_X {
+            (0.5 * (q + e1[t]), 0.5 * (w1[t] + q))
         } else {
-            let a_e = 0.5 * (aa[t] + ab[t]);
-            let a_w = 0.5 * (ac[t] + ad[t]);
-            (
-                a_e * face(w1[t], q, e1[t], e2[t], a_e),
-                a_w * face(w2[t], w1[t], q, e1[t], a_w),
-            )
+            (0.5 * (q + n1[t]), 0.5 * (s1[t] + q))
         };
-        // Along z: faces at j ± ½.
-        let (f_n, f_s) = if ALONG_X {
-            let a_n = 0.5 * (aa[t] + ab[t]);
-            let a_s = 0.5 * (ac[t] + ad[t]);
-            (
-                a_n * face(s1[t], q, n1[t], n2[t], a_n),
-                a_s * face(s2[t], s1[t], q, n1[t], a_s),
-            )
+        let (other_far, other_near) = (0.5 * (aa[t] + ab[t]), 0.5 * (ac[t] + ad[t]));
+        let ((a_e, a_w), (a_n, a_s)) = if ALONG_X {
+            ((own_far, own_near), (other_far, other_near))
         } else {
-            let a_n = 0.5 * (q + n1[t]);
-            let a_s = 0.5 * (s1[t] + q);
-            (
-                a_n * face(s1[t], q, n1[t], n2[t], a_n),
-                a_s * face(s2[t], s1[t], q, n1[t], a_s),
-            )
+            ((other_far, other_near), (own_far, own_near))
         };
+        let fe = a_e * face_value(scheme, w1[t], q, e1[t], e2[t], a_e);
+        let fw = a_w * face_value(scheme, w2[t], w1[t], q, e1[t], a_w);
+        let f_n = a_n * face_value(scheme, s1[t], q, n1[t], n2[t], a_n);
+        let f_s = a_s * face_value(scheme, s2[t], s1[t], q, n1[t], a_s);
         let adv = (fe - fw) * k.idx + (f_n - f_s) * k.idz;
         let lap = (e1[t] - 2.0 * q + w1[t]) * k.idx2 + (n1[t] - 2.0 * q + s1[t]) * k.idz2;
         let f = forcing(t);
@@ -745,24 +726,24 @@ impl FluidWorld {
         let g = self.params.gravity;
         let rw = self.params.density;
         let rho = &self.rho;
-        let ws_ = &mut self.w_star;
-        ws_.data.iter_mut().for_each(|v| *v = 0.0);
+        let w_star = &mut self.w_star;
+        w_star.data.iter_mut().for_each(|v| *v = 0.0);
         let (lo, n) = (GHOST as isize, nx);
         let cut = |r, off| nodes(r, lo + off, n);
         for j in 1..nz {
-            let (u0, us_) = (row(u, j, 0), row(u, j, -1));
+            let (u0, u_south) = (row(u, j, 0), row(u, j, -1));
             let st = Stencil::of(w, j, lo, n);
             // w is advected across x by u averaged over the two cells at the corners i ± ½.
             let across = Across {
-                a: cut(us_, 1),
+                a: cut(u_south, 1),
                 b: cut(u0, 1),
-                c: cut(us_, 0),
+                c: cut(u_south, 0),
                 d: cut(u0, 0),
             };
             let (r0, rs) = (cut(row(rho, j, 0), 0), cut(row(rho, j, -1), 0));
             let fw = cut(row(&self.force_w, j, 0), 0);
-            let o = ws_.idx(-(GHOST as isize), j as isize);
-            let out = &mut ws_.data[o + lo as usize..][..n];
+            let o = w_star.idx(-(GHOST as isize), j as isize);
+            let out = &mut w_star.data[o + lo as usize..][..n];
             let forcing = |t: usize| {
                 let rho_face = 0.5 * (rs[t] + r0[t]);
                 let buoy = -g * (rho_face - rw) / rw;

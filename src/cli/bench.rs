@@ -598,10 +598,10 @@ fn bench_dump_nodes(
             simulated / wall
         );
         println!(
-            "  node accounts: DEM advancing {dem_s:.2} s, waiting for samples {wait_s:.2} s; fluid from grain states to samples {answer_s:.2} s, computing {fluid_s:.2} s"
+            "  node accounts: DEM advancing {dem_s:.3} s, waiting for samples {wait_s:.3} s; fluid from grain states to samples {answer_s:.3} s, computing {fluid_s:.3} s"
         );
         println!(
-            "  split: DEM {dem_s:.2} s ({:.1} %), fluid {fluid_answer:.2} s ({:.1} %), exchange {exchange:.2} s ({:.1} %, {:.2} ms a step), fill {fill_s:.2} s ({:.1} %), other {other:.2} s ({:.1} %: start-up, discovery, output); the fluid's work after its answers (fields) {overlapped:.2} s, overlapping the DEM",
+            "  split: DEM {dem_s:.3} s ({:.1} %), fluid {fluid_answer:.3} s ({:.1} %), exchange {exchange:.3} s ({:.1} %, {:.2} ms a step), fill {fill_s:.3} s ({:.1} %), other {other:.3} s ({:.1} %: start-up, discovery, output); the fluid's work after its answers (fields) {overlapped:.3} s, overlapping the DEM",
             pct(dem_s),
             pct(fluid_answer),
             pct(exchange),

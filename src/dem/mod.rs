@@ -768,6 +768,14 @@ impl Law {
         sink: &mut Sink<'_, SCATTER>,
     ) -> usize {
         let (shear, roll, touching) = hist;
+        // The four kinematics arrays cut to one length, so that a partner index is checked once.
+        let len = g.pos.len();
+        let g = &Kinematics {
+            pos: &g.pos[..len],
+            vel: &g.vel[..len],
+            omg: &g.omg[..len],
+            rad: &g.rad[..len],
+        };
         let mut active = 0usize;
         for o in 0..rows_here {
             let i = first + o;
@@ -1097,18 +1105,35 @@ impl Law {
             roll,
             touching,
         } = cand;
+        // Every array cut to its loop's length (the candidates' m, the chunk's n grains), so that
+        // each index is checked once.
+        let m = grain.len();
+        let (wall_index, shear, roll, touching) = (
+            &wall_index[..m],
+            &mut shear[..m],
+            &mut roll[..m],
+            &mut touching[..m],
+        );
+        let n = chunk.position.len();
+        let span = chunk.first..chunk.first + n;
+        let (radius, step) = (&g.radius[span.clone()], &g.step[span]);
+        let (position, velocity, omega) = (
+            &chunk.position[..n],
+            &chunk.velocity[..n],
+            &chunk.omega[..n],
+        );
+        let (force, torque) = (&mut chunk.force[..n], &mut chunk.torque[..n]);
         let mut active = 0;
-        for l in 0..grain.len() {
-            let i = grain[l] as usize;
-            let o = i - chunk.first;
+        for l in 0..m {
+            let o = grain[l] as usize - chunk.first;
             let Some(wall) = walls.get(wall_index[l] as usize) else {
                 shear[l] = 0.0;
                 roll[l] = 0.0;
                 touching[l] = false;
                 continue;
             };
-            let (dist, nrm) = wall.distance_and_normal(chunk.position[o]);
-            let ri = g.radius[i];
+            let (dist, nrm) = wall.distance_and_normal(position[o]);
+            let ri = radius[o];
             if dist >= ri {
                 shear[l] = 0.0;
                 roll[l] = 0.0;
@@ -1116,22 +1141,22 @@ impl Law {
                 continue;
             }
             let tan = perp(nrm);
-            let v = chunk.velocity[o] - wall.velocity + chunk.omega[o] * ri * tan;
+            let v = velocity[o] - wall.velocity + omega[o] * ri * tan;
             let kin = ContactKinematics {
                 overlap: ri - dist,
                 normal_speed: v.dot(&nrm),
                 tangential_speed: v.dot(&tan),
             };
-            let sm = g.step[i].sqrt_mass;
+            let sm = step[o].sqrt_mass;
             if let Some((fnrm, ftan)) =
                 self.law(sm)
                     .evaluate(kin, &mut shear[l], self.dt, !touching[l])
             {
-                chunk.force[o] += -fnrm * nrm - ftan * tan;
-                chunk.torque[o] -= ri * ftan;
-                if let (true, Some(k)) = (self.rolling, g.step[i].wall_rolling) {
-                    let r = k.at(chunk.omega[o]);
-                    chunk.torque[o] += contact_law::rolling_moment(r, &mut roll[l], fnrm, self.dt);
+                force[o] += -fnrm * nrm - ftan * tan;
+                torque[o] -= ri * ftan;
+                if let (true, Some(k)) = (self.rolling, step[o].wall_rolling) {
+                    let r = k.at(omega[o]);
+                    torque[o] += contact_law::rolling_moment(r, &mut roll[l], fnrm, self.dt);
                 }
                 active += 1;
             } else {

@@ -315,11 +315,23 @@ impl ContactLaw {
         dt: Real,
         first: bool,
     ) -> Option<(Real, Real)> {
-        let w = if first {
-            onset_weight(k.overlap, k.normal_speed, dt)
+        if first {
+            self.evaluate_weighted(k, shear, dt, onset_weight(k.overlap, k.normal_speed, dt))
         } else {
-            1.0
-        };
+            // w = 1: the compiler drops the multiplications by it, which are exact.
+            self.evaluate_weighted(k, shear, dt, 1.0)
+        }
+    }
+
+    /// [`ContactLaw::evaluate`] with the dashpots weighted by `w`.
+    #[inline(always)]
+    fn evaluate_weighted(
+        &self,
+        k: ContactKinematics,
+        shear: &mut Real,
+        dt: Real,
+        w: Real,
+    ) -> Option<(Real, Real)> {
         let (e_n, d_n) = self.normal.normal(k.overlap, k.normal_speed, w);
         let (e_s, d_s) = self
             .tangential

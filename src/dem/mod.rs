@@ -776,19 +776,30 @@ impl Law {
             omg: &g.omg[..len],
             rad: &g.rad[..len],
         };
+        // This job's pair arrays cut to one length (and its rows' starts to its rows), so that a
+        // row's slices are checked once.
+        let span = shear.len();
+        let partner_all = &rows.partner[k0..k0 + span];
+        let meff_all = &rows.sqrt_meff[k0..k0 + span];
+        let touching = &mut touching[..span];
+        let (roll, rolling_all): (&mut [Real], &[Option<RollingConstants>]) = if ROLLING {
+            (&mut roll[..span], &rows.rolling[k0..k0 + span])
+        } else {
+            (&mut [], &[])
+        };
+        let start = &rows.start[first..first + rows_here + 1];
         let mut active = 0usize;
         for o in 0..rows_here {
             let i = first + o;
-            let (a, b) = (rows.start[i] as usize, rows.start[i + 1] as usize);
+            let (la, lb) = (start[o] as usize - k0, start[o + 1] as usize - k0);
             let gi = g.at(i);
-            let partner = &rows.partner[a..b];
+            let partner = &partner_all[la..lb];
             let m = partner.len();
-            let sqrt_meff = &rows.sqrt_meff[a..b][..m];
-            let (la, lb) = (a - k0, b - k0);
+            let sqrt_meff = &meff_all[la..lb][..m];
             let shear = &mut shear[la..lb][..m];
             let touching = &mut touching[la..lb][..m];
             let (roll, rolling): (&mut [Real], &[Option<RollingConstants>]) = if ROLLING {
-                (&mut roll[la..lb][..m], &rows.rolling[a..b][..m])
+                (&mut roll[la..lb][..m], &rolling_all[la..lb][..m])
             } else {
                 (&mut [], &[])
             };

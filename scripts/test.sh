@@ -55,4 +55,15 @@ cargo build --tests --bins --examples
 if [ "$(id -u)" = 0 ]; then ns=(unshare --net); else ns=(unshare -rn); fi
 "${ns[@]}" true 2>/dev/null || stop "'${ns[*]}' is not allowed here: user namespaces may be off \
 (sysctl kernel.unprivileged_userns_clone=1, or AppArmor's kernel.apparmor_restrict_unprivileged_userns=0), or run as root"
-exec "${ns[@]}" sh -c 'ip link set lo up && exec cargo test --offline "$@"' sh "$@"
+# The tests write their folders (runs, recordings, logs) under a temp dir of this run's own: removed
+# when every test passed, kept for inspection (and named) when one failed.
+scratch="$(mktemp -d "${TMPDIR:-/tmp}/dumpsim-tests.XXXXXX")"
+status=0
+TMPDIR="$scratch" "${ns[@]}" sh -c 'ip link set lo up && exec cargo test --offline "$@"' sh "$@" \
+  || status=$?
+if [ "$status" = 0 ]; then
+  rm -rf "$scratch"
+else
+  echo "scripts/test.sh: the tests' folders are kept in $scratch" >&2
+fi
+exit "$status"

@@ -22,6 +22,28 @@ pub fn perp(v: Vector) -> Vector {
     Vector::new(-v.y, v.x)
 }
 
+/// `v / s`: both components divided by one packed SSE2 instruction on x86-64 (SSE2 is part of that
+/// architecture's baseline), two scalar divisions elsewhere. Each lane is the IEEE quotient, so the
+/// bits are those of `v / s`; the divider (shared with the square root) is busy once instead of twice.
+#[inline(always)]
+pub fn div_by(v: Vector, s: Real) -> Vector {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{
+            _mm_cvtsd_f64, _mm_div_pd, _mm_set1_pd, _mm_set_pd, _mm_unpackhi_pd,
+        };
+        // SAFETY: SSE2 is enabled on every x86-64 target, and these intrinsics touch registers only.
+        unsafe {
+            let q = _mm_div_pd(_mm_set_pd(v.y, v.x), _mm_set1_pd(s));
+            Vector::new(_mm_cvtsd_f64(q), _mm_cvtsd_f64(_mm_unpackhi_pd(q, q)))
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        v / s
+    }
+}
+
 /// Scalar cross product a × b (the y-component of the 3D cross product with this orientation).
 #[inline(always)]
 pub fn cross(a: Vector, b: Vector) -> Real {
@@ -38,4 +60,40 @@ pub fn sphere_volume(d: Real) -> Real {
 #[inline(always)]
 pub fn sphere_area(d: Real) -> Real {
     std::f64::consts::PI * d * d / 4.0
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{div_by, vector, Real};
+    use crate::rng::SplitMix64;
+
+    /// `div_by` returns, bit for bit, the two quotients of scalar IEEE division, for random operands
+    /// over the whole range of exponents and for the special values (±0, subnormals, ±∞, NaN).
+    #[test]
+    fn packed_division_gives_the_bits_of_scalar_division() {
+        let special = [
+            0.0,
+            -0.0,
+            Real::MIN_POSITIVE / 8.0,
+            -Real::MIN_POSITIVE,
+            1.0,
+            -3.0,
+            Real::MAX,
+            Real::INFINITY,
+            Real::NEG_INFINITY,
+            Real::NAN,
+        ];
+        let mut rng = SplitMix64::new(11);
+        let mut values: Vec<Real> = special.to_vec();
+        for _ in 0..2000 {
+            values.push(Real::from_bits(rng.next_u64()));
+        }
+        let bits = |x: Real| if x.is_nan() { u64::MAX } else { x.to_bits() };
+        for w in values.windows(3) {
+            let (v, s) = (vector(w[0], w[1]), w[2]);
+            let q = div_by(v, s);
+            assert_eq!(bits(q.x), bits(v.x / s), "{} / {}", v.x, s);
+            assert_eq!(bits(q.y), bits(v.y / s), "{} / {}", v.y, s);
+        }
+    }
 }

@@ -33,7 +33,7 @@ pub mod wall;
 
 use crate::coupling::drag::{DragConstants, Medium};
 use crate::coupling::FluidInput;
-use crate::math::{perp, Real, Vector};
+use crate::math::{div_by, perp, Real, Vector};
 use crate::work::{self, SharedWorkers};
 use broad_phase::NeighborList;
 use contact_law::{
@@ -141,7 +141,7 @@ pub struct DemWorld {
     /// Which instructions the pair stage may use.
     instructions: Instructions,
     /// Each grain's factors of the integration that depend on its mass, size and the medium only.
-    step_constants: Vec<StepConstants>,
+    step_constants: StepConstantArrays,
     /// The grain count and Δt (bits) `step_constants` were computed for.
     step_constants_for: Option<(usize, u64)>,
 }
@@ -182,7 +182,7 @@ impl DemWorld {
             reactions_added: false,
             reaction_sum: Vec::new(),
             instructions: Instructions::default(),
-            step_constants: Vec::new(),
+            step_constants: StepConstantArrays::default(),
             step_constants_for: None,
         })
     }
@@ -288,9 +288,13 @@ impl DemWorld {
         let g = &self.grains;
         let (dt, gz) = (self.params.dt, -self.params.gravity);
         let c = &self.params.contact;
-        self.step_constants = (0..g.len())
-            .map(|i| StepConstants::new(&self.params.medium, c, dt, gz, g, i))
-            .collect();
+        self.step_constants = StepConstantArrays::default();
+        for i in 0..g.len() {
+            let (dry, wet, wall) = StepConstants::new(&self.params.medium, c, dt, gz, g, i);
+            self.step_constants.dry.push(dry);
+            self.step_constants.wet.push(wet);
+            self.step_constants.wall.push(wall);
+        }
         self.step_constants_for = Some(key);
     }
 
@@ -469,7 +473,9 @@ impl DemWorld {
             inertia: &g.inertia,
             volume: &g.volume,
             external_torque: &g.external_torque,
-            step: &self.step_constants,
+            step: &self.step_constants.dry,
+            wet: &self.step_constants.wet,
+            wall: &self.step_constants.wall,
         };
         let reactions = Reactions {
             col_start: &nl.col_start,
@@ -926,7 +932,7 @@ impl Law {
             return PairContact::Apart { opened };
         }
         let dist = dist2.sqrt();
-        let nrm = d / dist;
+        let nrm = div_by(d, dist);
         let tan = perp(nrm);
         let v = (gi.v - gj.v) + (gi.w * gi.r + gj.w * rj) * tan;
         let kin = ContactKinematics {
@@ -1127,7 +1133,7 @@ impl Law {
         );
         let n = chunk.position.len();
         let span = chunk.first..chunk.first + n;
-        let (radius, step) = (&g.radius[span.clone()], &g.step[span]);
+        let (radius, step) = (&g.radius[span.clone()], &g.wall[span]);
         let (position, velocity, omega) = (
             &chunk.position[..n],
             &chunk.velocity[..n],
@@ -1197,6 +1203,8 @@ struct GrainConstants<'a> {
     volume: &'a [Real],
     external_torque: &'a [Real],
     step: &'a [StepConstants],
+    wet: &'a [WetConstants],
+    wall: &'a [WallConstants],
 }
 
 /// The factors of one grain's update that depend only on its mass and size, Δt and the medium,
@@ -1204,18 +1212,40 @@ struct GrainConstants<'a> {
 /// update). Divisions and square roots are the slowest arithmetic of the step (one divider serves
 /// both): three of a submerged grain's four divisions are here, and the square root of its mass
 /// that each of its wall contacts needs.
+///
+/// Kept in three arrays by who reads them, so that a grain above the water or without a wall
+/// contact does not pull the others' cache lines through the grain stage: [`StepConstants`] (every
+/// grain), [`WetConstants`] (a submerged grain) and [`WallConstants`] (a wall contact).
+#[derive(Debug, Clone, Default)]
+struct StepConstantArrays {
+    dry: Vec<StepConstants>,
+    wet: Vec<WetConstants>,
+    wall: Vec<WallConstants>,
+}
+
+/// The factors every grain's update reads.
 #[derive(Debug, Clone, Copy)]
 struct StepConstants {
     /// Weight `m g_z` (N).
     weight: Real,
     /// `Δt/m` above the water.
     dt_over_mass: Real,
+}
+
+/// The factors a submerged grain's update reads.
+#[derive(Debug, Clone, Copy)]
+struct WetConstants {
     /// `Δt/(m + m')` in the water.
     wet_dt_over_mass: Real,
     /// `m'/(m + m')` in the water (the added-mass share of the force).
     added_share: Real,
     /// The drag's constant factors.
     drag: DragConstants,
+}
+
+/// The factors a grain's wall contacts read.
+#[derive(Debug, Clone, Copy)]
+struct WallConstants {
     /// `sqrt(m)`, the wall contacts' sqrt(m_eff) (a wall's mass is infinite).
     sqrt_mass: Real,
     /// The rolling constants of its wall contacts (R_r = r, I_r = I + m r²: a wall neither moves nor
@@ -1224,6 +1254,7 @@ struct StepConstants {
 }
 
 impl StepConstants {
+    /// Grain `i`'s factors: for every grain, in the water, and for its wall contacts.
     fn new(
         medium: &Medium,
         c: &ContactParameters,
@@ -1231,7 +1262,7 @@ impl StepConstants {
         gz: Real,
         g: &GrainSet,
         i: usize,
-    ) -> Self {
+    ) -> (Self, WetConstants, WallConstants) {
         let mass = g.mass[i];
         let ri = g.radius[i];
         let wall_rolling = g.inertia[i].is_finite().then(|| {
@@ -1253,15 +1284,21 @@ impl StepConstants {
                 },
             ),
         };
-        Self {
-            weight: mass * gz,
-            dt_over_mass: dt / mass,
-            wet_dt_over_mass: dt / wet_mass,
-            added_share: added / wet_mass,
-            drag,
-            sqrt_mass: mass.sqrt(),
-            wall_rolling,
-        }
+        (
+            Self {
+                weight: mass * gz,
+                dt_over_mass: dt / mass,
+            },
+            WetConstants {
+                wet_dt_over_mass: dt / wet_mass,
+                added_share: added / wet_mass,
+                drag,
+            },
+            WallConstants {
+                sqrt_mass: mass.sqrt(),
+                wall_rolling,
+            },
+        )
     }
 }
 
@@ -1277,10 +1314,11 @@ impl Integrator<'_> {
             &g.radius[span.clone()],
             &g.inertia[span.clone()],
         );
-        let (volume, external_torque, constants) = (
+        let (volume, external_torque, constants, wet) = (
             &g.volume[span.clone()],
             &g.external_torque[span.clone()],
             &g.step[span.clone()],
+            &g.wet[span.clone()],
         );
         let samples = match self.fluid {
             FluidInput::Still => None,
@@ -1308,14 +1346,15 @@ impl Integrator<'_> {
                         Some((u, d)) => (u[o], d[o]),
                     };
                     let rel = velocity[o] - uf;
-                    let drag = k.drag.force(w, 2.0 * radius[o], rel);
+                    let kw = &wet[o];
+                    let drag = kw.drag.force(w, 2.0 * radius[o], rel);
                     f += drag;
                     let rho_b = if w.mixture_buoyancy { rho } else { w.density };
                     f.y -= rho_b * volume[o] * gz;
-                    dt_over_mass = k.wet_dt_over_mass;
+                    dt_over_mass = kw.wet_dt_over_mass;
                     inertia *= 1.0 + w.added_inertia_coefficient;
                     // Fluid impulse of the step: drag plus the added-mass force −m' a, a = f/(m + m').
-                    fluid_impulse[o] += (drag - f * k.added_share) * dt;
+                    fluid_impulse[o] += (drag - f * kw.added_share) * dt;
                 }
             }
             let v = velocity[o] + f * dt_over_mass;

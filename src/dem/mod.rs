@@ -136,7 +136,9 @@ pub struct DemWorld {
     workers: SharedWorkers,
     /// Whether the last pair stage added the reactions to the partners itself.
     reactions_added: bool,
-    /// Scratch of the pair stage on one thread: each grain's sum of the reactions so far.
+    /// Scratch of the pair stage on one thread: each grain's sum of the reactions so far. All zero
+    /// between steps: each row takes its grain's sum and leaves zero behind, and every grain's row
+    /// comes after all the pairs in which it is the partner.
     reaction_sum: Vec<ReactionSum>,
     /// Which instructions the pair stage may use.
     instructions: Instructions,
@@ -378,8 +380,10 @@ impl DemWorld {
         if one_thread {
             // On this thread: each pair adds its reaction to the partner as it goes, which sums the
             // same terms in the same order as the two passes below (the same bits, less traffic).
-            self.reaction_sum.clear();
-            self.reaction_sum.resize(n, ReactionSum::default());
+            if self.reaction_sum.len() != n {
+                self.reaction_sum.clear();
+                self.reaction_sum.resize(n, ReactionSum::default());
+            }
             let out = RowOut {
                 first: 0,
                 first_pair: 0,
@@ -782,6 +786,12 @@ impl Law {
             omg: &g.omg[..len],
             rad: &g.rad[..len],
         };
+        // On one thread, the partners' reaction sums cut to the same length, so that the partner's
+        // index checked for its kinematics also serves its reaction.
+        if SCATTER {
+            let sums = std::mem::take(&mut sink.reaction_sum);
+            sink.reaction_sum = &mut sums[..len];
+        }
         // This job's pair arrays cut to one length (and its rows' starts to its rows), so that a
         // row's slices are checked once.
         let span = shear.len();
@@ -799,30 +809,22 @@ impl Law {
             let i = first + o;
             let (la, lb) = (start[o] as usize - k0, start[o + 1] as usize - k0);
             let gi = g.at(i);
-            let partner = &partner_all[la..lb];
-            let m = partner.len();
-            let sqrt_meff = &meff_all[la..lb][..m];
-            let shear = &mut shear[la..lb][..m];
-            let touching = &mut touching[la..lb][..m];
-            let (roll, rolling): (&mut [Real], &[Option<RollingConstants>]) = if ROLLING {
-                (&mut roll[la..lb][..m], &rolling_all[la..lb][..m])
-            } else {
-                (&mut [], &[])
-            };
+            // One check for the row: every pair array has the job's length `span`, so that the
+            // pairs `la..lb` index them without checks, all by the one counter `l`.
+            assert!(la <= lb && lb <= span, "neighbour rows out of order");
             let mut fi = Vector::zeros();
             let mut ti = 0.0;
-            for q in 0..m {
-                let l = la + q;
-                let j = partner[q] as usize;
+            for l in la..lb {
+                let j = partner_all[l] as usize;
                 let gj = g.at(j);
                 let mut unused = 0.0;
                 let h = PairHistory {
-                    shear: &mut shear[q],
-                    roll: if ROLLING { &mut roll[q] } else { &mut unused },
-                    touching: &mut touching[q],
+                    shear: &mut shear[l],
+                    roll: if ROLLING { &mut roll[l] } else { &mut unused },
+                    touching: &mut touching[l],
                 };
-                let rolling = if ROLLING { rolling[q] } else { None };
-                match self.pair::<ROLLING>(gi, gj, sqrt_meff[q], rolling, h) {
+                let rolling = if ROLLING { rolling_all[l] } else { None };
+                match self.pair::<ROLLING>(gi, gj, meff_all[l], rolling, h) {
                     PairContact::Apart { opened: false } => {}
                     PairContact::Apart { opened: true } | PairContact::Open => {
                         sink.clear::<ROLLING>(l)
@@ -1037,7 +1039,8 @@ impl<const SCATTER: bool> Sink<'_, SCATTER> {
     #[inline(always)]
     fn row(&mut self, o: usize, fi: Vector, ti: Real) {
         if SCATTER {
-            let s = self.reaction_sum[o];
+            // Taken, leaving zero for the next step (no pass to clear the scratch).
+            let s = std::mem::take(&mut self.reaction_sum[o]);
             self.force[o] = s.f + fi;
             self.torque[o] = s.t + ti;
         } else {

@@ -5,8 +5,11 @@
 //! overlap their six neighbours by 1 − a ≈ 0.0023. The box spans `nx` × `ny` unit cells and atoms fill
 //! the region from ½ to n − ½ cells (boundaries included): 39,701 disks for 200 × 100. Walls: floor
 //! y = 0 and sides x = 0 and x = nx·a. Contact law `gran/hooke/history 2e5 NULL 50.0 NULL 0.5 0`:
-//! K_n = 2e5, K_t = (2/7) K_n, normal damping force m_eff γ_n v_n with γ_n = 50 and γ_t = γ_n/2,
-//! μ = 0.5; Δt = 1e-4, gravity 1, skin 0.2, initial Gaussian velocities at temperature 0.1.
+//! K_n = 2e5, K_t = (2/7) K_n, normal damping force m_eff γ_n v_n with γ_n = 50, μ = 0.5, and no
+//! tangential dashpot: the last argument is LAMMPS's `dampflag`, and 0 sets γ_t = 0 (its
+//! `PairGranHookeHistory::settings`; the `NULL` before it, γ_t = γ_n/2, is then overridden; the walls'
+//! `fix wall/gran` takes the same six arguments). Δt = 1e-4, gravity 1, skin 0.2, initial Gaussian
+//! velocities at temperature 0.1.
 //! LAMMPS gives a 2D sphere the mass ρ π r² (ρ = 1), and I = 0.4 m r² as here.
 
 use super::contact_law::ContactParameters;
@@ -58,13 +61,20 @@ pub fn hex_bed(nx: usize, ny: usize, seed: u64) -> Result<DemWorld, DemError> {
         *v -= mean;
     }
     let walls = WallSet::tank(nx as Real * a);
+    DemWorld::new(grains, walls, bed_parameters(m))
+}
+
+/// The anchor's contact law and integration for disks of mass `m`: `gran/hooke/history 2e5 NULL 50.0
+/// NULL 0.5 0`, Δt = 1e-4, gravity 1, skin 0.2.
+pub fn bed_parameters(m: Real) -> DemParameters {
     let kn = 2e5;
     let kt = 2.0 / 7.0 * kn;
     let meff = 0.5 * m;
     // η = m_eff γ = 2 ζ sqrt(m_eff K)  ⇒  ζ = γ sqrt(m_eff) / (2 sqrt K), for the grain pair.
     let zeta_n = 50.0 * meff.sqrt() / (2.0 * Real::sqrt(kn));
-    let zeta_t = 25.0 * meff.sqrt() / (2.0 * Real::sqrt(kt));
-    let params = DemParameters {
+    // dampflag = 0: no tangential dashpot.
+    let zeta_t = 0.0;
+    DemParameters {
         contact: ContactParameters {
             normal_stiffness: kn,
             tangential_stiffness: kt,
@@ -80,8 +90,7 @@ pub fn hex_bed(nx: usize, ny: usize, seed: u64) -> Result<DemWorld, DemError> {
         skin: 0.2,
         medium: Medium::Dry,
         domain: None,
-    };
-    DemWorld::new(grains, walls, params)
+    }
 }
 
 #[cfg(test)]
@@ -91,5 +100,20 @@ mod tests {
         // LAMMPS reports 39,701 atoms for nx = 200, ny = 100 (../shared/bench/README.md).
         let w = super::hex_bed(200, 100, 1).unwrap();
         assert_eq!(w.grains.len(), 39_701);
+    }
+
+    #[test]
+    fn bed_law_has_the_dashpots_of_lammps_with_dampflag_0() {
+        // LAMMPS's gran/hooke/history damps the normal force by m_eff γ_n v_n (γ_n = 50) and, with
+        // dampflag = 0, has no tangential dashpot (γ_t = 0); K_t = 2/7 K_n for the NULL, μ = 0.5.
+        let w = super::hex_bed(4, 3, 1).unwrap();
+        let m = w.grains.mass[0];
+        let c = super::bed_parameters(m).contact;
+        let meff = 0.5 * m;
+        let eta_n = c.normal_damping_factor() * meff.sqrt();
+        assert!((eta_n - 50.0 * meff).abs() <= 1e-12 * eta_n, "η_n {eta_n}");
+        assert_eq!(c.tangential_damping_factor() * meff.sqrt(), 0.0);
+        assert!((c.tangential_stiffness - 2e5 * 2.0 / 7.0).abs() <= 1e-9);
+        assert_eq!((c.normal_stiffness, c.friction), (2e5, 0.5));
     }
 }

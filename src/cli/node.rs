@@ -41,8 +41,8 @@ pub struct NodeArgs {
     /// baseline).
     #[arg(long, value_parser = crate::cli::common::choice::<dumpsim::scenario::FluidModel>(), default_value = "mac")]
     model: dumpsim::scenario::FluidModel,
-    /// DEM: wait for a recorder node (`dumpsim node recorder`) before step 0, so that the recording
-    /// holds the whole run.
+    /// Wait for a recorder node (`dumpsim node recorder`) in the handshake, so that the recording
+    /// holds the whole run (the DEM: before step 0; the fluid: so that its Hello is recorded).
     #[arg(long)]
     wait_for_recorder: bool,
     /// Memory limit (MiB) for the scenario's estimated size; default the memory available now.

@@ -32,8 +32,9 @@ pub struct TransportConfig {
     pub start_timeout: f64,
     /// The fluid publishes its field every this many coupling steps (0: never).
     pub field_every: u64,
-    /// The DEM waits for a recorder's `Hello` (role `recorder`) before step 0, so that the
-    /// recording starts at the first step.
+    /// The handshake also waits for a recorder's `Hello` (role `recorder`): the DEM's before step 0,
+    /// so that the recording starts at the first step; the fluid's so that its own `Hello` is
+    /// recorded.
     pub wait_for_recorder: bool,
     /// DDS Security (SROS2 keystore and enclave); `None`: off.
     pub security: Option<super::Security>,

@@ -107,9 +107,14 @@ impl Greet for FluidLink {
     }
 }
 
-/// Publishes `ours` every 100 ms until a Hello with role `want` arrives (and, for the DEM with
-/// `wait_for_recorder`, a recorder's), then checks it and returns at once; gives up when `stop()`
-/// says so.
+/// Publishes `ours` every 100 ms until a Hello with role `want` arrives (and, with
+/// `wait_for_recorder`, a recorder's), then checks it, publishes `ours` once more and returns; gives
+/// up when `stop()` says so.
+///
+/// The topic is volatile, so a Hello written before a reader matched is lost to that reader. The
+/// last Hello goes out after every awaited peer has been heard from, so that a recorder that
+/// matched late still records this node's Hello (a node that stopped at its partner's first
+/// Hello could otherwise be missing from the recording).
 pub fn handshake(
     out: &Publisher<Hello>,
     inbox: &mut Inbox<Hello>,
@@ -119,7 +124,7 @@ pub fn handshake(
     stop: &dyn Fn() -> bool,
 ) -> Result<Hello, TransportError> {
     let start = Instant::now();
-    let mut need_recorder = config.wait_for_recorder && want == Role::Fluid;
+    let mut need_recorder = config.wait_for_recorder;
     let mut partner: Option<Hello> = None;
     loop {
         if stop() {
@@ -143,6 +148,7 @@ pub fn handshake(
             }
         }
         if let Some(p) = partner.as_ref().filter(|_| !need_recorder) {
+            publish(out, Topic::Hello, ours.clone())?;
             return Ok(p.clone());
         }
         if start.elapsed().as_secs_f64() > config.start_timeout {

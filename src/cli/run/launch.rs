@@ -131,6 +131,10 @@ impl Nodes {
             None => None,
         };
         let mut fluid_cmd = fluid_command(args, exe, common, scen, ns)?;
+        if recorder.is_some() && args.fluid_cmd.is_none() {
+            // Our fluid node greets the recorder too, so that its Hello is in the recording.
+            fluid_cmd.arg("--wait-for-recorder");
+        }
         let fluid_log = log_file(out, "fluid.log")?;
         fluid_cmd.stdout(fluid_log.try_clone()?).stderr(fluid_log);
         let pin = pinned_cpu(args, scenario);

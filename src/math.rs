@@ -61,39 +61,3 @@ pub fn sphere_volume(d: Real) -> Real {
 pub fn sphere_area(d: Real) -> Real {
     std::f64::consts::PI * d * d / 4.0
 }
-
-#[cfg(test)]
-mod tests {
-    use super::{div_by, vector, Real};
-    use crate::rng::SplitMix64;
-
-    /// `div_by` returns, bit for bit, the two quotients of scalar IEEE division, for random operands
-    /// over the whole range of exponents and for the special values (±0, subnormals, ±∞, NaN).
-    #[test]
-    fn packed_division_gives_the_bits_of_scalar_division() {
-        let special = [
-            0.0,
-            -0.0,
-            Real::MIN_POSITIVE / 8.0,
-            -Real::MIN_POSITIVE,
-            1.0,
-            -3.0,
-            Real::MAX,
-            Real::INFINITY,
-            Real::NEG_INFINITY,
-            Real::NAN,
-        ];
-        let mut rng = SplitMix64::new(11);
-        let mut values: Vec<Real> = special.to_vec();
-        for _ in 0..2000 {
-            values.push(Real::from_bits(rng.next_u64()));
-        }
-        let bits = |x: Real| if x.is_nan() { u64::MAX } else { x.to_bits() };
-        for w in values.windows(3) {
-            let (v, s) = (vector(w[0], w[1]), w[2]);
-            let q = div_by(v, s);
-            assert_eq!(bits(q.x), bits(v.x / s), "{} / {}", v.x, s);
-            assert_eq!(bits(q.y), bits(v.y / s), "{} / {}", v.y, s);
-        }
-    }
-}

@@ -5,6 +5,10 @@
 //! `threads`, `transport`, `record`, `replay`, `nodes`, `report`). Those come in from outside
 //! (a `Workers` value, a `Clock`, a seed). The check reads the source with comments removed; it is
 //! shown to catch such imports on modules that legitimately have them.
+//!
+//! Contract (README "Architecture"): every module of the library uses only modules of its own
+//! layer or the layers below (`LAYERS`), and there is no import cycle (tests included); every
+//! library module has a place in the order.
 
 use std::path::{Path, PathBuf};
 
@@ -153,4 +157,140 @@ fn the_check_sees_such_imports_where_they_belong() {
     let work = std::fs::read_to_string(src().join("work.rs")).unwrap();
     assert!(work.contains("crate::threads"));
     assert!(!code_of(&src().join("work.rs")).contains("crate::threads"));
+}
+
+/// The library's layers from the bottom up (README "Architecture"); `cli`, the binary, is above all.
+const LAYERS: [&[&str]; 4] = [
+    &[
+        "math", "rng", "digest", "work", "analysis", "dem", "fluid", "coupling",
+    ],
+    &["report", "scenario", "calendar"],
+    &["cosim", "threads"],
+    &["transport", "record", "replay", "nodes"],
+];
+
+fn layer_of(m: &str) -> Option<usize> {
+    LAYERS.iter().position(|l| l.contains(&m))
+}
+
+/// The top-level modules that module `m` names through `crate::` paths (also inside
+/// `use crate::{a::x, b}` groups), with the file that names each.
+fn uses_of(m: &str) -> Vec<(String, String)> {
+    let mut found = vec![];
+    for f in files_of(m) {
+        let code = code_of(&f);
+        let rel = f.strip_prefix(src()).unwrap().display().to_string();
+        for (at, _) in code.match_indices("crate::") {
+            let rest = &code[at + "crate::".len()..];
+            let names: Vec<&str> = if let Some(group) = rest.strip_prefix('{') {
+                // The first name of each top-level item of the group.
+                let end = group.find('}').unwrap_or(group.len());
+                let mut depth = 0;
+                let mut items = vec![];
+                let mut start = 0;
+                for (i, c) in group[..end].char_indices() {
+                    match c {
+                        '{' => depth += 1,
+                        '}' => depth -= 1,
+                        ',' if depth == 0 => {
+                            items.push(&group[start..i]);
+                            start = i + 1;
+                        }
+                        _ => {}
+                    }
+                }
+                items.push(&group[start..end]);
+                items.into_iter().map(first_name).collect()
+            } else {
+                vec![first_name(rest)]
+            };
+            for n in names {
+                if !n.is_empty() && n != m && n != "self" && n != "super" {
+                    found.push((n.to_string(), rel.clone()));
+                }
+            }
+        }
+    }
+    found
+}
+
+fn first_name(s: &str) -> &str {
+    let s = s.trim_start();
+    let end = s
+        .find(|c: char| !(c.is_alphanumeric() || c == '_'))
+        .unwrap_or(s.len());
+    &s[..end]
+}
+
+#[test]
+fn every_module_uses_only_its_own_layer_and_below_and_no_two_use_each_other() {
+    let lib = code_of(&src().join("lib.rs"));
+    let modules: Vec<&str> = lib
+        .lines()
+        .filter_map(|l| l.trim().strip_prefix("pub mod "))
+        .map(|l| l.trim_end_matches(';'))
+        .collect();
+    assert!(modules.len() > 10, "{lib}");
+    let unplaced: Vec<_> = modules.iter().filter(|m| layer_of(m).is_none()).collect();
+    assert!(unplaced.is_empty(), "modules without a layer: {unplaced:?}");
+    let mut wrong = vec![];
+    let mut arrows = std::collections::BTreeSet::new();
+    for &m in &modules {
+        for (n, file) in uses_of(m) {
+            arrows.insert((m.to_string(), n.clone()));
+            if let (Some(a), Some(b)) = (layer_of(m), layer_of(&n)) {
+                if b > a {
+                    wrong.push(format!(
+                        "  src/{file}: {m} (layer {a}) uses {n} (layer {b})"
+                    ));
+                }
+            }
+        }
+    }
+    // Which module reaches which through the arrows (Warshall's closure): a cycle is two modules
+    // that reach each other.
+    let idx = |m: &str| modules.iter().position(|x| *x == m);
+    let n = modules.len();
+    let mut reach = vec![vec![false; n]; n];
+    for (a, b) in &arrows {
+        if let (Some(i), Some(j)) = (idx(a), idx(b)) {
+            reach[i][j] = true;
+        }
+    }
+    for k in 0..n {
+        for i in 0..n {
+            if reach[i][k] {
+                for j in 0..n {
+                    reach[i][j] |= reach[k][j];
+                }
+            }
+        }
+    }
+    for i in 0..n {
+        for j in i + 1..n {
+            if reach[i][j] && reach[j][i] {
+                wrong.push(format!(
+                    "  {} and {} reach each other (an import cycle)",
+                    modules[i], modules[j]
+                ));
+            }
+        }
+    }
+    assert!(
+        wrong.is_empty(),
+        "the layers are crossed:\n{}",
+        wrong.join("\n")
+    );
+    // The scan sees the arrows that are there: the thread pool implements the core's `Workers`,
+    // the nodes run on the transport, the protocol uses the scenario.
+    for (a, b) in [
+        ("threads", "work"),
+        ("nodes", "transport"),
+        ("cosim", "scenario"),
+    ] {
+        assert!(
+            arrows.contains(&(a.into(), b.into())),
+            "{a} -> {b} not seen"
+        );
+    }
 }

@@ -260,8 +260,9 @@ fn every_module_uses_only_its_own_layer_and_below_and_no_two_use_each_other() {
     for k in 0..n {
         for i in 0..n {
             if reach[i][k] {
-                for j in 0..n {
-                    reach[i][j] |= reach[k][j];
+                let via = reach[k].clone();
+                for (r, v) in reach[i].iter_mut().zip(via) {
+                    *r |= v;
                 }
             }
         }

@@ -287,16 +287,9 @@ impl DemWorld {
         if self.step_constants_for == Some(key) {
             return;
         }
-        let g = &self.grains;
-        let (dt, gz) = (self.params.dt, -self.params.gravity);
-        let c = &self.params.contact;
-        self.step_constants = StepConstantArrays::default();
-        for i in 0..g.len() {
-            let (dry, wet, wall) = StepConstants::new(&self.params.medium, c, dt, gz, g, i);
-            self.step_constants.dry.push(dry);
-            self.step_constants.wet.push(wet);
-            self.step_constants.wall.push(wall);
-        }
+        let p = &self.params;
+        self.step_constants =
+            StepConstantArrays::new(&p.medium, &p.contact, p.dt, -p.gravity, &self.grains);
         self.step_constants_for = Some(key);
     }
 
@@ -477,7 +470,7 @@ impl DemWorld {
             inertia: &g.inertia,
             volume: &g.volume,
             external_torque: &g.external_torque,
-            step: &self.step_constants.dry,
+            step: &self.step_constants.step,
             wet: &self.step_constants.wet,
             wall: &self.step_constants.wall,
         };
@@ -1221,7 +1214,7 @@ struct GrainConstants<'a> {
 /// grain), [`WetConstants`] (a submerged grain) and [`WallConstants`] (a wall contact).
 #[derive(Debug, Clone, Default)]
 struct StepConstantArrays {
-    dry: Vec<StepConstants>,
+    step: Vec<StepConstants>,
     wet: Vec<WetConstants>,
     wall: Vec<WallConstants>,
 }
@@ -1256,16 +1249,28 @@ struct WallConstants {
     wall_rolling: Option<RollingConstants>,
 }
 
-impl StepConstants {
+impl StepConstantArrays {
+    /// The factors of every grain of `g`.
+    fn new(medium: &Medium, c: &ContactParameters, dt: Real, gz: Real, g: &GrainSet) -> Self {
+        let mut a = Self::default();
+        for i in 0..g.len() {
+            let (step, wet, wall) = Self::grain(medium, c, dt, gz, g, i);
+            a.step.push(step);
+            a.wet.push(wet);
+            a.wall.push(wall);
+        }
+        a
+    }
+
     /// Grain `i`'s factors: for every grain, in the water, and for its wall contacts.
-    fn new(
+    fn grain(
         medium: &Medium,
         c: &ContactParameters,
         dt: Real,
         gz: Real,
         g: &GrainSet,
         i: usize,
-    ) -> (Self, WetConstants, WallConstants) {
+    ) -> (StepConstants, WetConstants, WallConstants) {
         let mass = g.mass[i];
         let ri = g.radius[i];
         let wall_rolling = g.inertia[i].is_finite().then(|| {
@@ -1288,7 +1293,7 @@ impl StepConstants {
             ),
         };
         (
-            Self {
+            StepConstants {
                 weight: mass * gz,
                 dt_over_mass: dt / mass,
             },

@@ -130,11 +130,7 @@ impl Nodes {
             Some(p) => Some(start_recorder(args, exe, common, p, out)?),
             None => None,
         };
-        let mut fluid_cmd = fluid_command(args, exe, common, scen, ns)?;
-        if recorder.is_some() && args.fluid_cmd.is_none() {
-            // Our fluid node greets the recorder too, so that its Hello is in the recording.
-            fluid_cmd.arg("--wait-for-recorder");
-        }
+        let mut fluid_cmd = fluid_command(args, exe, common, scen, ns, recorder.is_some())?;
         let fluid_log = log_file(out, "fluid.log")?;
         fluid_cmd.stdout(fluid_log.try_clone()?).stderr(fluid_log);
         let pin = pinned_cpu(args, scenario);
@@ -294,6 +290,7 @@ fn fluid_command(
     common: &[String],
     scen: &Path,
     ns: &str,
+    recording: bool,
 ) -> anyhow::Result<Command> {
     if let Some(cmd) = &args.fluid_cmd {
         let domain = dumpsim::transport::TransportConfig::from_env(ns, None)?.domain;
@@ -310,6 +307,10 @@ fn fluid_command(
         .args(["--start-timeout", "86400"])
         .arg("--model")
         .arg(args.fluid.name());
+    if recording {
+        // Our fluid node greets the recorder too, so that its Hello is in the recording.
+        c.arg("--wait-for-recorder");
+    }
     if !args.snapshots.is_empty() {
         let snaps: Vec<String> = args.snapshots.iter().map(|t| t.to_string()).collect();
         c.arg("--snapshots").arg(snaps.join(","));

@@ -34,6 +34,15 @@ fn check(domain: u32, node: &str) -> (bool, String) {
     )
 }
 
+/// The node's log as the check names it ("its output goes to LOG (removed if it passes)").
+fn node_log(out: &str) -> PathBuf {
+    let rest = out
+        .split("its output goes to ")
+        .nth(1)
+        .unwrap_or_else(|| panic!("no log named in\n{out}"));
+    PathBuf::from(rest.split(" (removed if it passes)").next().unwrap())
+}
+
 fn point(out: &str, name: &str) -> String {
     out.lines()
         .find(|l| l.contains(name) && (l.contains("PASS") || l.contains("FAIL")))
@@ -51,6 +60,9 @@ fn our_mac_and_still_nodes_pass_every_point() {
         assert!(ok, "{node}:\n{out}");
         assert!(out.contains("7 of 7 points passed"), "{out}");
         assert!(!out.contains("FAIL"), "{out}");
+        // A pass leaves nothing behind: the node's folder (scenario, log) is gone.
+        let folder = node_log(&out).parent().unwrap().to_path_buf();
+        assert!(!folder.exists(), "{} left behind", folder.display());
     }
 }
 
@@ -59,6 +71,8 @@ fn our_mac_and_still_nodes_pass_every_point() {
 fn fails_on(domain: u32, defect: &str, name: &str, reason: &str) -> String {
     let (ok, out) = check(domain, &format!("{} --defect {defect}", broken().display()));
     assert!(!ok, "{out}");
+    // A failure keeps the node's log that the report points to.
+    assert!(node_log(&out).is_file(), "{out}");
     let p = point(&out, name);
     assert!(p.contains("FAIL") && p.contains(reason), "{p}");
     out

@@ -101,10 +101,12 @@ fn first(v: &[String]) -> String {
 }
 
 /// A fluid node under test: started by a command on scenario `s` (written into a folder of its
-/// own, with the node's output in `fluid.log` there).
+/// own, with the node's output in `fluid.log` there). The folder is removed when the node passes
+/// ([`NodeUnderTest::passed`]) and kept, for its log, when it fails.
 struct NodeUnderTest {
     child: std::process::Child,
     cmd: String,
+    dir: PathBuf,
     log: PathBuf,
 }
 
@@ -132,7 +134,19 @@ impl NodeUnderTest {
             .stderr(file)
             .spawn()
             .with_context(|| format!("cannot start `{cmd}`"))?;
-        Ok(Self { child, cmd, log })
+        Ok(Self {
+            child,
+            cmd,
+            dir,
+            log,
+        })
+    }
+
+    /// The node passed: its folder (scenario and log) is not needed any more.
+    fn passed(self) {
+        if let Err(e) = std::fs::remove_dir_all(&self.dir) {
+            tracing::warn!("cannot remove {}: {e}", self.dir.display());
+        }
     }
 
     /// Gives the node a moment to exit by itself after the final message, then stops it.
@@ -231,10 +245,11 @@ pub fn replay_node(a: ReplayNodeArgs) -> anyhow::Result<()> {
     )?;
     let mut node = NodeUnderTest::start(&a.fluid_cmd, &scenario, &config, "replay-node")?;
     println!(
-        "feeding the grain states of {} (scenario {}) to `{}`",
+        "feeding the grain states of {} (scenario {}) to `{}`; its output goes to {} (removed if it passes)",
         a.file.display(),
         scenario.name,
-        node.cmd
+        node.cmd,
+        node.log.display()
     );
     crate::cli::signals::install();
     let result = dumpsim::nodes::feed_fluid_node(
@@ -269,11 +284,13 @@ pub fn replay_node(a: ReplayNodeArgs) -> anyhow::Result<()> {
     }
     if a.expect_identical && (r.identical != r.steps || r.steps == 0) {
         anyhow::bail!(
-            "{} of {} answers differ from the recording",
+            "{} of {} answers differ from the recording (the node's output is in {})",
             r.steps - r.identical,
-            r.steps
+            r.steps,
+            node.log.display()
         );
     }
+    node.passed();
     Ok(())
 }
 
@@ -291,7 +308,7 @@ pub fn check(a: CheckArgs) -> anyhow::Result<()> {
     let mut node = NodeUnderTest::start(&a.fluid_cmd, &s, &config, "check")?;
     println!("checking the fluid node `{}`", node.cmd);
     println!(
-        "  scenario {} for {} s, namespace {}, ROS_DOMAIN_ID {}; its output goes to {}",
+        "  scenario {} for {} s, namespace {}, ROS_DOMAIN_ID {}; its output goes to {} (removed if it passes)",
         s.name,
         s.run.end_time,
         config.namespace,
@@ -398,5 +415,6 @@ pub fn check(a: CheckArgs) -> anyhow::Result<()> {
             points.len()
         );
     }
+    node.passed();
     Ok(())
 }

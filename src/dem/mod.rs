@@ -16,6 +16,10 @@
 //! grain sums its own forces in a fixed order (its row, then the reactions in pair order, then its
 //! walls), so the result is the same bits on any number of threads.
 //!
+//! The pair loop of stage 2 runs through the job's pairs in one pass, computing the geometry of the
+//! next pair (its distance's square root and its normal's division) before the law of the current one,
+//! so that the two slowest operations of a pair overlap the previous pair's law.
+//!
 //! On a processor with AVX-512 the pair loop of stage 2 is compiled a second time with those
 //! instructions enabled and chosen at run time (more registers, no spills); it performs the same
 //! IEEE operations in the same order (Rust contracts no multiply–add on its own), so the bits do
@@ -690,13 +694,51 @@ struct PairHistory<'a> {
     touching: &'a mut bool,
 }
 
-/// One grain's kinematics for the pair stage: position, velocity, spin, radius.
+/// One grain's kinematics for the pair stage's law: velocity, spin, radius (its position enters
+/// through the pair's [`PairGeometry`]).
 #[derive(Debug, Clone, Copy, Default)]
 struct PairGrain {
-    p: Vector,
     v: Vector,
     w: Real,
     r: Real,
+}
+
+/// A listed pair's geometry: overlap `δ = r_i + r_j − |d|` and unit normal `n = d/|d|` (from i
+/// towards j, `d = x_j − x_i`), or apart (`|d|² ≥ (r_i + r_j)²`).
+#[derive(Debug, Clone, Copy)]
+struct PairGeometry {
+    /// Overlap δ (m); −∞ when apart.
+    overlap: Real,
+    normal: Vector,
+}
+
+impl PairGeometry {
+    const APART: Self = Self {
+        overlap: Real::NEG_INFINITY,
+        normal: Vector::new(0.0, 0.0),
+    };
+
+    /// The geometry of grains at `pi`, `pj` with radii `ri`, `rj`. The root and the division are
+    /// taken whether or not the grains touch (no branch to mispredict ahead of them).
+    #[inline(always)]
+    fn of(pi: Vector, ri: Real, pj: Vector, rj: Real) -> Self {
+        let d = pj - pi;
+        let sum = ri + rj;
+        let dist2 = d.norm_squared();
+        let dist = dist2.sqrt();
+        let normal = div_by(d, dist);
+        let overlap = if dist2 >= sum * sum {
+            Real::NEG_INFINITY
+        } else {
+            sum - dist
+        };
+        Self { overlap, normal }
+    }
+
+    #[inline(always)]
+    fn is_apart(&self) -> bool {
+        self.overlap == Real::NEG_INFINITY
+    }
 }
 
 /// The reactions a grain has received so far in the one-thread pair stage (force, moment).
@@ -719,7 +761,6 @@ impl Kinematics<'_> {
     #[inline(always)]
     fn at(&self, j: usize) -> PairGrain {
         PairGrain {
-            p: self.pos[j],
             v: self.vel[j],
             w: self.omg[j],
             r: self.rad[j],
@@ -798,42 +839,86 @@ impl Law {
         };
         let start = &rows.start[first..first + rows_here + 1];
         let mut active = 0usize;
-        for o in 0..rows_here {
-            let i = first + o;
-            let (la, lb) = (start[o] as usize - k0, start[o + 1] as usize - k0);
-            let gi = g.at(i);
-            // One check for the row: every pair array has the job's length `span`, so that the
-            // pairs `la..lb` index them without checks, all by the one counter `l`.
-            assert!(la <= lb && lb <= span, "neighbour rows out of order");
-            let mut fi = Vector::zeros();
-            let mut ti = 0.0;
-            for l in la..lb {
-                let j = partner_all[l] as usize;
-                let gj = g.at(j);
-                let mut unused = 0.0;
-                let h = PairHistory {
-                    shear: &mut shear[l],
-                    roll: if ROLLING { &mut roll[l] } else { &mut unused },
-                    touching: &mut touching[l],
-                };
-                let rolling = if ROLLING { rolling_all[l] } else { None };
-                match self.pair::<ROLLING>(gi, gj, meff_all[l], rolling, h) {
-                    PairContact::Apart { opened: false } => {}
-                    PairContact::Apart { opened: true } | PairContact::Open => {
-                        sink.clear::<ROLLING>(l)
+        // The job's pairs in one run, `l` in 0..span, row `r` holding pairs start[r]..start[r + 1]
+        // (less k0): each row's sum is handed on when the run passes its end. The geometry of the
+        // pair after `l` (its distance's square root and its normal's division, the two slowest
+        // operations, one after the other) is computed before pair l's law, so that it runs
+        // beside that law instead of at the head of its own pair's chain.
+        if rows_here == 0 {
+            return 0;
+        }
+        let end = |r: usize| start[r + 1] as usize - k0;
+        assert!(
+            start[0] as usize == k0 && end(rows_here - 1) == span,
+            "neighbour rows out of order"
+        );
+        let mut fi = Vector::zeros();
+        let mut ti = 0.0;
+        // Rows before the first pair (empty rows) are done.
+        let mut r = 0usize;
+        while r < rows_here && end(r) == 0 {
+            sink.row(r, fi, ti);
+            r += 1;
+        }
+        let pi = |r: usize| (g.pos[first + r], g.rad[first + r]);
+        let mut geo = match partner_all.first() {
+            Some(&j) => {
+                let (p, rad) = pi(r);
+                PairGeometry::of(p, rad, g.pos[j as usize], g.rad[j as usize])
+            }
+            None => PairGeometry::APART,
+        };
+        for l in 0..span {
+            // The row of pair l + 1 and its geometry.
+            let mut rn = r;
+            while rn < rows_here && end(rn) <= l + 1 {
+                rn += 1;
+            }
+            let next = match partner_all.get(l + 1) {
+                Some(&j) if rn < rows_here => {
+                    let (p, rad) = pi(rn);
+                    PairGeometry::of(p, rad, g.pos[j as usize], g.rad[j as usize])
+                }
+                _ => PairGeometry::APART,
+            };
+            let gi = g.at(first + r);
+            let j = partner_all[l] as usize;
+            let gj = g.at(j);
+            let mut unused = 0.0;
+            let h = PairHistory {
+                shear: &mut shear[l],
+                roll: if ROLLING { &mut roll[l] } else { &mut unused },
+                touching: &mut touching[l],
+            };
+            let rolling = if ROLLING { rolling_all[l] } else { None };
+            match self.pair::<ROLLING>(gi, gj, geo, meff_all[l], rolling, h) {
+                PairContact::Apart { opened: false } => {}
+                PairContact::Apart { opened: true } | PairContact::Open => sink.clear::<ROLLING>(l),
+                PairContact::Force { f, ftan, moment } => {
+                    fi += f;
+                    ti -= gi.r * ftan;
+                    if let Some(m) = moment {
+                        ti += m;
                     }
-                    PairContact::Force { f, ftan, moment } => {
-                        fi += f;
-                        ti -= gi.r * ftan;
-                        if let Some(m) = moment {
-                            ti += m;
-                        }
-                        sink.pair::<ROLLING>(l, j, f, gj.r * ftan, moment);
-                        active += 1;
-                    }
+                    sink.pair::<ROLLING>(l, j, f, gj.r * ftan, moment);
+                    active += 1;
                 }
             }
-            sink.row(o, fi, ti);
+            // Rows ending at pair l, and the empty rows after them, are done.
+            while r < rn {
+                sink.row(r, fi, ti);
+                fi = Vector::zeros();
+                ti = 0.0;
+                r += 1;
+            }
+            geo = next;
+        }
+        // The empty rows at the end.
+        while r < rows_here {
+            sink.row(r, fi, ti);
+            fi = Vector::zeros();
+            ti = 0.0;
+            r += 1;
         }
         active
     }
@@ -906,15 +991,13 @@ impl Law {
         &self,
         gi: PairGrain,
         gj: PairGrain,
+        geo: PairGeometry,
         sm: Real,
         rolling: Option<RollingConstants>,
         h: PairHistory<'_>,
     ) -> PairContact {
-        let d = gj.p - gi.p;
         let rj = gj.r;
-        let sum = gi.r + rj;
-        let dist2 = d.norm_squared();
-        if dist2 >= sum * sum {
+        if geo.is_apart() {
             // Apart: the history is reset once, when the pair opens.
             let opened = *h.touching;
             if opened {
@@ -926,12 +1009,11 @@ impl Law {
             }
             return PairContact::Apart { opened };
         }
-        let dist = dist2.sqrt();
-        let nrm = div_by(d, dist);
+        let nrm = geo.normal;
         let tan = perp(nrm);
         let v = (gi.v - gj.v) + (gi.w * gi.r + gj.w * rj) * tan;
         let kin = ContactKinematics {
-            overlap: sum - dist,
+            overlap: geo.overlap,
             normal_speed: v.dot(&nrm),
             tangential_speed: v.dot(&tan),
         };

@@ -11,7 +11,8 @@
 //!
 //! For the force stage each build also indexes the pairs by partner (`col_start`, `col_pair`: the
 //! pairs in which grain j is the partner, ascending) and the wall candidates by grain (`wall_start`),
-//! so that every grain can sum its own forces in a fixed order whatever thread computes them.
+//! so that every grain can sum its own forces in a fixed order whatever thread computes them, and
+//! notes each pair's row grain (`owner`), so that the pair loop needs no row bookkeeping.
 
 use super::contact_law::{ContactParameters, RollingConstants};
 use super::grain_set::GrainSet;
@@ -27,6 +28,8 @@ pub struct NeighborList {
     pub start: Vec<u32>,
     /// Partner j (> i) of each pair.
     pub partner: Vec<u32>,
+    /// Row grain i of each pair (`start[i] <= k < start[i+1]`).
+    pub owner: Vec<u32>,
     /// Tangential spring e_s of each pair (N).
     pub shear: Vec<Real>,
     /// Rolling spring M_k of each pair (N m).
@@ -160,6 +163,11 @@ impl NeighborList {
                     }
                 }
             }
+        }
+        self.owner.clear();
+        for i in 0..n {
+            let len = (new_start[i + 1] - new_start[i]) as usize;
+            self.owner.extend(std::iter::repeat_n(i as u32, len));
         }
         self.start = new_start;
         self.partner = new_partner;

@@ -16,14 +16,19 @@
 //! grain sums its own forces in a fixed order (its row, then the reactions in pair order, then its
 //! walls), so the result is the same bits on any number of threads.
 //!
-//! The pair loop of stage 2 runs through the job's pairs in one pass, computing the geometry of the
-//! next pair (its distance's square root and its normal's division) before the law of the current one,
-//! so that the two slowest operations of a pair overlap the previous pair's law.
+//! The pair loop of stage 2 runs through the job's pairs in one pass (each pair knows its row grain,
+//! so the loop has no row bookkeeping), as a pipeline of three stages: while pair l's law is
+//! evaluated, pair l+1's normal is divided out and pair l+2's distance has its square root taken.
+//! The two slowest operations of a pair, one waiting on the other, thus run beside the laws of the
+//! two pairs before it instead of heading its own. On one thread each grain's row sum is kept beside
+//! the reactions it receives and the two are added once the pass is over (the same terms in the
+//! same order as the two passes of several threads).
 //!
-//! On a processor with AVX-512 the pair loop of stage 2 is compiled a second time with those
-//! instructions enabled and chosen at run time (more registers, no spills); it performs the same
-//! IEEE operations in the same order (Rust contracts no multiply–add on its own), so the bits do
-//! not depend on the processor's instruction set.
+//! The pair loop of stage 2 and the update of stage 3 are compiled again with the widest
+//! instructions the processor has (AVX-512: more registers, no spills; else AVX2: three-operand
+//! forms, fewer register copies), chosen at run time; they perform the same IEEE operations in the
+//! same order (Rust contracts no multiply–add on its own, and no FMA is enabled), so the bits do not
+//! depend on the processor's instruction set.
 //!
 //! The tangential spring increment uses the same velocity that moves the grains, so it equals the
 //! relative tangential displacement of the step (Cundall & Strack 1979).
@@ -140,9 +145,9 @@ pub struct DemWorld {
     workers: SharedWorkers,
     /// Whether the last pair stage added the reactions to the partners itself.
     reactions_added: bool,
-    /// Scratch of the pair stage on one thread: each grain's sum of the reactions so far. All zero
-    /// between steps: each row takes its grain's sum and leaves zero behind, and every grain's row
-    /// comes after all the pairs in which it is the partner.
+    /// Scratch of the pair stage on one thread: each grain's sum of the reactions so far and of its
+    /// own row. All zero between steps: the end of the pass takes every grain's sums and leaves zero
+    /// behind.
     reaction_sum: Vec<ReactionSum>,
     /// Which instructions the pair stage may use.
     instructions: Instructions,
@@ -369,8 +374,8 @@ impl DemWorld {
             rad: &g.radius,
         };
         let rows = Rows {
-            start: &nl.start,
             partner: &nl.partner,
+            owner: &nl.owner,
             sqrt_meff: &nl.sqrt_meff,
             rolling: &nl.rolling,
         };
@@ -467,6 +472,7 @@ impl DemWorld {
             fluid,
             step: self.step,
             time: self.time,
+            wide: self.instructions == Instructions::Widest,
         };
         let fixed = GrainConstants {
             id: &g.id,
@@ -713,39 +719,80 @@ struct PairGeometry {
 }
 
 impl PairGeometry {
-    const APART: Self = Self {
-        overlap: Real::NEG_INFINITY,
-        normal: Vector::new(0.0, 0.0),
-    };
-
-    /// The geometry of grains at `pi`, `pj` with radii `ri`, `rj`. The root and the division are
-    /// taken whether or not the grains touch (no branch to mispredict ahead of them).
-    #[inline(always)]
-    fn of(pi: Vector, ri: Real, pj: Vector, rj: Real) -> Self {
-        let d = pj - pi;
-        let sum = ri + rj;
-        let dist2 = d.norm_squared();
-        let dist = dist2.sqrt();
-        let normal = div_by(d, dist);
-        let overlap = if dist2 >= sum * sum {
-            Real::NEG_INFINITY
-        } else {
-            sum - dist
-        };
-        Self { overlap, normal }
-    }
-
     #[inline(always)]
     fn is_apart(&self) -> bool {
         self.overlap == Real::NEG_INFINITY
     }
 }
 
-/// The reactions a grain has received so far in the one-thread pair stage (force, moment).
+/// A listed pair's geometry up to its square root, the first of the two stages that give its
+/// [`PairGeometry`] (the second is the normal's division): its grains `i` and `j`, `d = x_j − x_i`,
+/// `|d|` and the overlap (−∞ when apart). The root and the division are taken whether or not the
+/// grains touch (no branch to mispredict ahead of them).
+#[derive(Debug, Clone, Copy)]
+struct RootStage {
+    d: Vector,
+    dist: Real,
+    overlap: Real,
+    i: usize,
+    j: usize,
+}
+
+impl RootStage {
+    /// Stands for the pairs after a job's last (never evaluated).
+    const NONE: Self = Self {
+        d: Vector::new(0.0, 0.0),
+        dist: 1.0,
+        overlap: Real::NEG_INFINITY,
+        i: 0,
+        j: 0,
+    };
+
+    /// Listed pair `l`'s first stage.
+    #[inline(always)]
+    fn listed(g: &Kinematics<'_>, owner: &[u32], partner: &[u32], l: usize) -> Self {
+        let i = owner[l] as usize;
+        let j = partner[l] as usize;
+        let d = g.pos[j] - g.pos[i];
+        let sum = g.rad[i] + g.rad[j];
+        let dist2 = d.norm_squared();
+        let dist = dist2.sqrt();
+        let overlap = if dist2 >= sum * sum {
+            Real::NEG_INFINITY
+        } else {
+            sum - dist
+        };
+        Self {
+            d,
+            dist,
+            overlap,
+            i,
+            j,
+        }
+    }
+
+    /// The second stage: the normal's division.
+    #[inline(always)]
+    fn geometry(&self) -> PairGeometry {
+        PairGeometry {
+            overlap: self.overlap,
+            normal: div_by(self.d, self.dist),
+        }
+    }
+}
+
+/// A grain's sums in the one-thread pair stage: the reactions it has received so far (`f`, `t`)
+/// and its own row's forces (`row_f`, `row_t`), kept apart so that they are added in the order of
+/// the two-pass path, `reactions + row`, once the pass is over.
+///
+/// The two forces first, so that neither of them straddles a cache line (48-byte elements).
 #[derive(Debug, Clone, Copy, Default)]
+#[repr(C)]
 struct ReactionSum {
     f: Vector,
+    row_f: Vector,
     t: Real,
+    row_t: Real,
 }
 
 /// The grains' kinematics, read by every job.
@@ -757,21 +804,27 @@ struct Kinematics<'a> {
 }
 
 impl Kinematics<'_> {
-    /// Grain `j`'s kinematics.
+    /// Grain `j`'s kinematics, without a bounds check.
+    ///
+    /// # Safety
+    /// `j` is below the common length of the four arrays.
     #[inline(always)]
-    fn at(&self, j: usize) -> PairGrain {
-        PairGrain {
-            v: self.vel[j],
-            w: self.omg[j],
-            r: self.rad[j],
+    unsafe fn at_unchecked(&self, j: usize) -> PairGrain {
+        // SAFETY: the caller's promise; the four arrays have one length.
+        unsafe {
+            PairGrain {
+                v: *self.vel.get_unchecked(j),
+                w: *self.omg.get_unchecked(j),
+                r: *self.rad.get_unchecked(j),
+            }
         }
     }
 }
 
 /// The neighbour list's rows and per-pair constants, read by every job.
 struct Rows<'a> {
-    start: &'a [u32],
     partner: &'a [u32],
+    owner: &'a [u32],
     sqrt_meff: &'a [Real],
     /// Each pair's rolling constants (empty without rolling resistance).
     rolling: &'a [Option<RollingConstants>],
@@ -797,8 +850,8 @@ impl Law {
     /// The row pass over the grains `first..first + rows_here` (pairs from `k0` on), handing each
     /// pair's result and each row's sum to `sink`; returns the number of pairs that carried a force.
     ///
-    /// Each row's pair arrays are cut to the row's length first, so that the pair loop indexes
-    /// them without checks.
+    /// The job's pair arrays are cut to its pair count first, so that the pair loop indexes them
+    /// without checks; a pair's grains are checked once, where its positions are read.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     fn rows_into<const ROLLING: bool, const SCATTER: bool>(
@@ -826,8 +879,7 @@ impl Law {
             let sums = std::mem::take(&mut sink.reaction_sum);
             sink.reaction_sum = &mut sums[..len];
         }
-        // This job's pair arrays cut to one length (and its rows' starts to its rows), so that a
-        // row's slices are checked once.
+        // This job's pair arrays cut to one length, so that a pair's index is checked once.
         let span = shear.len();
         let partner_all = &rows.partner[k0..k0 + span];
         let meff_all = &rows.sqrt_meff[k0..k0 + span];
@@ -837,53 +889,33 @@ impl Law {
         } else {
             (&mut [], &[])
         };
-        let start = &rows.start[first..first + rows_here + 1];
+        let owner_all = &rows.owner[k0..k0 + span];
         let mut active = 0usize;
-        // The job's pairs in one run, `l` in 0..span, row `r` holding pairs start[r]..start[r + 1]
-        // (less k0): each row's sum is handed on when the run passes its end. The geometry of the
-        // pair after `l` (its distance's square root and its normal's division, the two slowest
-        // operations, one after the other) is computed before pair l's law, so that it runs
-        // beside that law instead of at the head of its own pair's chain.
-        if rows_here == 0 {
-            return 0;
-        }
-        let end = |r: usize| start[r + 1] as usize - k0;
-        assert!(
-            start[0] as usize == k0 && end(rows_here - 1) == span,
-            "neighbour rows out of order"
-        );
-        let mut fi = Vector::zeros();
-        let mut ti = 0.0;
-        // Rows before the first pair (empty rows) are done.
-        let mut r = 0usize;
-        while r < rows_here && end(r) == 0 {
-            sink.row(r, fi, ti);
-            r += 1;
-        }
-        let pi = |r: usize| (g.pos[first + r], g.rad[first + r]);
-        let mut geo = match partner_all.first() {
-            Some(&j) => {
-                let (p, rad) = pi(r);
-                PairGeometry::of(p, rad, g.pos[j as usize], g.rad[j as usize])
+        // The job's pairs in one run, `l` in 0..span, each adding its force to its row grain's
+        // sum. Before pair l's law come pair l+1's division (`root.geometry()`) and pair l+2's
+        // square root (`stage(l + 2)`), so that the two slowest operations of a pair, one waiting
+        // on the other, run beside the laws of the pairs before it.
+        sink.start_rows(rows_here);
+        let stage = |l: usize| {
+            if l < span {
+                RootStage::listed(g, owner_all, partner_all, l)
+            } else {
+                RootStage::NONE
             }
-            None => PairGeometry::APART,
         };
+        let first_root = stage(0);
+        let (mut geo, mut i, mut j) = (first_root.geometry(), first_root.i, first_root.j);
+        let mut root = stage(1);
         for l in 0..span {
-            // The row of pair l + 1 and its geometry.
-            let mut rn = r;
-            while rn < rows_here && end(rn) <= l + 1 {
-                rn += 1;
-            }
-            let next = match partner_all.get(l + 1) {
-                Some(&j) if rn < rows_here => {
-                    let (p, rad) = pi(rn);
-                    PairGeometry::of(p, rad, g.pos[j as usize], g.rad[j as usize])
-                }
-                _ => PairGeometry::APART,
-            };
-            let gi = g.at(first + r);
-            let j = partner_all[l] as usize;
-            let gj = g.at(j);
+            let root_after = stage(l + 2);
+            let (next, i_next, j_next) = (root.geometry(), root.i, root.j);
+            root = root_after;
+            let o = i.wrapping_sub(first);
+            // SAFETY: `i` and `j` indexed the positions (of the same length as the other
+            // kinematics and, on one thread, the reaction sums) in `RootStage::listed`, which
+            // panics on an index out of range, or are `RootStage::NONE`'s 0, which is never used
+            // for a pair (it stands for the pairs after the last).
+            let (gi, gj) = unsafe { (g.at_unchecked(i), g.at_unchecked(j)) };
             let mut unused = 0.0;
             let h = PairHistory {
                 shear: &mut shear[l],
@@ -895,38 +927,27 @@ impl Law {
                 PairContact::Apart { opened: false } => {}
                 PairContact::Apart { opened: true } | PairContact::Open => sink.clear::<ROLLING>(l),
                 PairContact::Force { f, ftan, moment } => {
-                    fi += f;
-                    ti -= gi.r * ftan;
-                    if let Some(m) = moment {
-                        ti += m;
+                    // SAFETY: as for `gi` and `gj` above.
+                    unsafe {
+                        sink.add_row(i, o, f, gi.r * ftan, moment);
+                        sink.pair::<ROLLING>(l, j, f, gj.r * ftan, moment);
                     }
-                    sink.pair::<ROLLING>(l, j, f, gj.r * ftan, moment);
                     active += 1;
                 }
             }
-            // Rows ending at pair l, and the empty rows after them, are done.
-            while r < rn {
-                sink.row(r, fi, ti);
-                fi = Vector::zeros();
-                ti = 0.0;
-                r += 1;
-            }
             geo = next;
+            i = i_next;
+            j = j_next;
         }
-        // The empty rows at the end.
-        while r < rows_here {
-            sink.row(r, fi, ti);
-            fi = Vector::zeros();
-            ti = 0.0;
-            r += 1;
-        }
+        sink.finish_rows(rows_here);
         active
     }
 
     /// [`Law::rows`] compiled for the widest instruction set this processor has (`wide`; else the
     /// build's baseline): with AVX-512 the pair loop keeps its sums and constants in the 32 vector
-    /// registers instead of the stack. The arithmetic is the same IEEE operations in the same order
-    /// (Rust never fuses a multiply and an add on its own), so the bits do not depend on the path.
+    /// registers instead of the stack; with AVX2 its three-operand forms save register copies. The
+    /// arithmetic is the same IEEE operations in the same order (Rust never fuses a multiply and an
+    /// add on its own, and FMA is not enabled), so the bits do not depend on the path.
     fn rows_here<const ROLLING: bool, const SCATTER: bool>(
         &self,
         g: &Kinematics<'_>,
@@ -942,6 +963,23 @@ impl Law {
             // SAFETY: the processor has the features the function is compiled for (checked above).
             return unsafe { self.rows_avx512::<ROLLING, SCATTER>(g, rows, out) };
         }
+        #[cfg(target_arch = "x86_64")]
+        if wide && std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the processor has the features the function is compiled for (checked above).
+            return unsafe { self.rows_avx2::<ROLLING, SCATTER>(g, rows, out) };
+        }
+        self.rows::<ROLLING, SCATTER>(g, rows, out)
+    }
+
+    /// [`Law::rows`] with AVX2 enabled (three-operand VEX forms: fewer register copies).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn rows_avx2<const ROLLING: bool, const SCATTER: bool>(
+        &self,
+        g: &Kinematics<'_>,
+        rows: &Rows<'_>,
+        out: RowOut<'_>,
+    ) -> usize {
         self.rows::<ROLLING, SCATTER>(g, rows, out)
     }
 
@@ -959,8 +997,8 @@ impl Law {
 
     /// The row pass for the grains of `out`; returns the number of pairs that carried a force.
     /// `SCATTER`: all grains on one thread, each pair's reaction added to its partner's reaction
-    /// sum at once (`−f` in pair order; the row's own sum is added to it when the row is reached,
-    /// as all its reactions come from earlier rows: the terms and order of the two passes);
+    /// sum at once (`−f` in pair order) and the row's own sum kept beside it, the two added at the
+    /// end, reactions first: the terms and order of the two passes);
     /// otherwise one job of the two-pass path, each pair's force stored for the reaction jobs.
     #[inline(always)]
     fn rows<const ROLLING: bool, const SCATTER: bool>(
@@ -1062,10 +1100,10 @@ impl Stored<'_> {
 }
 
 /// Where the row pass puts each pair's result and each row's sum: with `SCATTER`, each reaction is
-/// added to the partner's reaction sum at once and the row sum to it when the row is reached (the
-/// one-thread path; a pair that stops carrying force clears its stored force, if there are stored
-/// forces, so that the two-pass path finds it zero); otherwise each pair's force is stored beside
-/// it and the row sum goes to the job's grain.
+/// added to the partner's reaction sum at once and each force to its row grain's row sum, the two
+/// added once the pass is over (the one-thread path; a pair that stops carrying force clears its
+/// stored force, if there are stored forces, so that the two-pass path finds it zero); otherwise
+/// each pair's force is stored beside it and the row sum goes to the job's grain.
 struct Sink<'a, const SCATTER: bool> {
     reaction_sum: &'a mut [ReactionSum],
     force: &'a mut [Vector],
@@ -1085,8 +1123,11 @@ impl<const SCATTER: bool> Sink<'_, SCATTER> {
 
     /// Pair `l` with partner `j` carries the force `f` on its first grain, the tangential moment
     /// `tj` on the partner and the rolling moment `moment` on its first grain.
+    ///
+    /// # Safety
+    /// With `SCATTER`, `j` is below the length of the reaction sums.
     #[inline(always)]
-    fn pair<const ROLLING: bool>(
+    unsafe fn pair<const ROLLING: bool>(
         &mut self,
         l: usize,
         j: usize,
@@ -1095,7 +1136,8 @@ impl<const SCATTER: bool> Sink<'_, SCATTER> {
         moment: Option<Real>,
     ) {
         if SCATTER {
-            let s = &mut self.reaction_sum[j];
+            // SAFETY: the caller's promise.
+            let s = unsafe { self.reaction_sum.get_unchecked_mut(j) };
             s.f -= f;
             s.t -= tj;
             if let Some(m) = moment {
@@ -1110,17 +1152,58 @@ impl<const SCATTER: bool> Sink<'_, SCATTER> {
         }
     }
 
-    /// Row `o` sums to `fi`, `ti`.
+    /// Without `SCATTER`, the job's `n` row slots set to zero (with it, the row sums are kept
+    /// beside the reactions, and left zero by the last step).
     #[inline(always)]
-    fn row(&mut self, o: usize, fi: Vector, ti: Real) {
-        if SCATTER {
-            // Taken, leaving zero for the next step (no pass to clear the scratch).
-            let s = std::mem::take(&mut self.reaction_sum[o]);
-            self.force[o] = s.f + fi;
-            self.torque[o] = s.t + ti;
+    fn start_rows(&mut self, n: usize) {
+        if !SCATTER {
+            self.force[..n].fill(Vector::zeros());
+            self.torque[..n].fill(0.0);
+        }
+    }
+
+    /// Pair of row grain `i` (the job's `o`-th) adds `f` to the row's force and `−ri_ftan`, then
+    /// the rolling `moment`, to its torque.
+    ///
+    /// # Safety
+    /// With `SCATTER`, `i` is below the length of the reaction sums.
+    #[inline(always)]
+    unsafe fn add_row(
+        &mut self,
+        i: usize,
+        o: usize,
+        f: Vector,
+        ri_ftan: Real,
+        moment: Option<Real>,
+    ) {
+        let (sf, st) = if SCATTER {
+            // SAFETY: the caller's promise.
+            let s = unsafe { self.reaction_sum.get_unchecked_mut(i) };
+            (&mut s.row_f, &mut s.row_t)
         } else {
-            self.force[o] = fi;
-            self.torque[o] = ti;
+            (&mut self.force[o], &mut self.torque[o])
+        };
+        *sf += f;
+        *st -= ri_ftan;
+        if let Some(m) = moment {
+            *st += m;
+        }
+    }
+
+    /// With `SCATTER`, each of the `n` rows' reactions added to its row sum (both cleared for the
+    /// next step).
+    #[inline(always)]
+    fn finish_rows(&mut self, n: usize) {
+        if SCATTER {
+            for ((s, f), t) in self.reaction_sum[..n]
+                .iter_mut()
+                .zip(self.force[..n].iter_mut())
+                .zip(self.torque[..n].iter_mut())
+            {
+                let s = std::mem::take(s);
+                *f = s.f + s.row_f;
+                *t = s.t + s.row_t;
+            }
         }
     }
 }
@@ -1271,6 +1354,8 @@ struct Integrator<'a> {
     fluid: FluidInput<'a>,
     step: u64,
     time: Real,
+    /// Whether the update may use the widest instructions (the bits are the same either way).
+    wide: bool,
 }
 
 /// Grain properties the grain stage reads.
@@ -1393,8 +1478,27 @@ impl StepConstantArrays {
 }
 
 impl Integrator<'_> {
-    /// Symplectic Euler for the grains of `out`, stopping at the first that fails a check.
+    /// Symplectic Euler for the grains of `out`, stopping at the first that fails a check;
+    /// compiled for AVX2 where the processor has it (the same operations, so the same bits).
     fn grains(&self, g: &GrainConstants<'_>, out: GrainChunk<'_>) -> Result<(), DemError> {
+        #[cfg(target_arch = "x86_64")]
+        if self.wide && std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the processor has the features the function is compiled for (checked above).
+            return unsafe { self.grains_avx2(g, out) };
+        }
+        self.update(g, out)
+    }
+
+    /// [`Integrator::update`] with AVX2 enabled.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn grains_avx2(&self, g: &GrainConstants<'_>, out: GrainChunk<'_>) -> Result<(), DemError> {
+        self.update(g, out)
+    }
+
+    /// Symplectic Euler for the grains of `out`, stopping at the first that fails a check.
+    #[inline(always)]
+    fn update(&self, g: &GrainConstants<'_>, out: GrainChunk<'_>) -> Result<(), DemError> {
         let (dt, gz, step, time) = (self.dt, self.gz, self.step, self.time);
         // Every array cut to this chunk's n grains, so that the loop indexes them without checks.
         let n = out.position.len();

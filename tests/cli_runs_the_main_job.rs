@@ -253,3 +253,43 @@ fn bench_fluid_tank_compares_both_tolerances_with_the_cavity_at_each() {
     assert!(loose.1 > 0.0 && tight.1 >= loose.1, "cavity: {text}");
     assert!(text.contains("the cavity at 1e-8 / this tank = "), "{text}");
 }
+
+/// `dumpsim scenario show | head -1`: the reader closes the pipe before the command has written
+/// its output; the command ends as `cat` would (by SIGPIPE, or quietly), not with a panic.
+#[test]
+fn output_into_a_closed_pipe_ends_the_command_without_a_panic() {
+    use std::os::unix::process::ExitStatusExt;
+    use std::process::Stdio;
+    for args in [
+        &["scenario", "show"][..],
+        &[
+            "bench",
+            "dem",
+            "--nx",
+            "4",
+            "--ny",
+            "3",
+            "--steps",
+            "1",
+            "--segments",
+            "1",
+        ][..],
+    ] {
+        let mut child = dumpsim()
+            .args(args)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        // The read end closed at once: the first write finds no reader.
+        drop(child.stdout.take());
+        let out = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+        assert!(
+            out.status.success() || out.status.signal() == Some(libc::SIGPIPE),
+            "{args:?}: {:?}, {err}",
+            out.status
+        );
+    }
+}

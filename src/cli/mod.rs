@@ -171,6 +171,15 @@ impl std::io::Write for QuietStderr {
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
     init_logging(cli.log.as_deref());
+    if !matches!(
+        cli.command,
+        Command::Run(_)
+            | Command::Node { .. }
+            | Command::CheckFluidNode(_)
+            | Command::ReplayNode(_)
+    ) {
+        signals::default_sigpipe();
+    }
     let result = match cli.command {
         Command::Run(args) => run::run(args),
         Command::Scenario { action } => scenario(action),

@@ -17,6 +17,17 @@ pub fn install() {
     }
 }
 
+/// Lets a write to a closed pipe end the process as it ends `cat` (SIGPIPE's default action)
+/// instead of as the error that `println!` turns into a panic: `dumpsim bench dem | head -1`.
+/// Not for the commands that start node processes or are one: they keep the error, which their
+/// own handling reports, and tell their children before they stop.
+pub fn default_sigpipe() {
+    // SAFETY: restoring a signal's default disposition; no handler runs.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
 /// True once a stop was asked for.
 pub fn stop_requested() -> bool {
     STOP.load(Ordering::SeqCst)

@@ -129,6 +129,7 @@ impl NeighborList {
         let mut new_roll = vec![0.0; new_partner.len()];
         let mut new_touch = vec![false; new_partner.len()];
         let mut new_meff = Vec::with_capacity(new_partner.len());
+        let mut new_owner = Vec::with_capacity(new_partner.len());
         let law = self.rolling_law;
         let mut rolling = Vec::with_capacity(if law.is_some() { new_partner.len() } else { 0 });
         let old_ok = self.start.len() == n + 1;
@@ -140,6 +141,7 @@ impl NeighborList {
                 let j = j as usize;
                 let (mi, mj) = (grains.mass[i], grains.mass[j]);
                 new_meff.push((mi * mj / (mi + mj)).sqrt());
+                new_owner.push(i as u32);
                 if let Some(c) = &law {
                     let (ri, rj) = (grains.radius[i], grains.radius[j]);
                     // A grain whose rotation is locked (infinite inertia) takes no rolling moment.
@@ -164,11 +166,7 @@ impl NeighborList {
                 }
             }
         }
-        self.owner.clear();
-        for i in 0..n {
-            let len = (new_start[i + 1] - new_start[i]) as usize;
-            self.owner.extend(std::iter::repeat_n(i as u32, len));
-        }
+        self.owner = new_owner;
         self.start = new_start;
         self.partner = new_partner;
         self.shear = new_shear;

@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
-# The test command (README): installs what the tests need, builds, then runs `cargo test` offline in a
-# fresh network namespace that has only loopback (../shared/TESTING.md). Extra arguments go to
-# `cargo test`, e.g. `bash scripts/test.sh --test coupled_dump_physics`.
+# The test command (README): installs what the tests need, checks formatting and clippy, builds, then
+# runs `cargo test` offline in a fresh network namespace that has only loopback (docs/testing.md).
+# Everything is built in the release profile, the one `cargo run --release -- run` uses, so the main
+# job and the tests compile the dependency tree once between them. Extra arguments go to `cargo test`,
+# e.g. `bash scripts/test.sh coupled_dump_physics::` (one file of the suite).
 #
 # Needs: cargo; Debian packages util-linux (unshare), iproute2 (ip), fonts-dejavu-core (figures),
 # make and perl (the build compiles OpenSSL, for DDS Security) and a Python 3 with venv; installed
@@ -16,6 +18,8 @@ have() { command -v "$1" >/dev/null 2>&1; }
 stop() { printf 'scripts/test.sh: %s\n' "$*" >&2; exit 1; }
 
 have cargo || stop "cargo is not on PATH: install Rust 1.95 (rustup) first"
+cargo fmt --version >/dev/null 2>&1 || stop "rustfmt is missing: rustup component add rustfmt"
+cargo clippy --version >/dev/null 2>&1 || stop "clippy is missing: rustup component add clippy"
 have python3 || stop "python3 is missing: apt-get install python3 python3-venv"
 
 # 1. System packages.
@@ -50,8 +54,12 @@ if ! [ -x "$venv/bin/python3" ] || ! cmp -s "$req" "$stamp"; then
 fi
 export PATH="$PWD/$venv/bin:$PATH"
 
-# 3. Build outside the namespace (it has no registry access), then test inside it.
-cargo build --tests --bins --examples
+# 3. The lint gate, before any time goes into the suite: formatting, then clippy on every target.
+cargo fmt --check || stop "cargo fmt --check failed: run cargo fmt and commit the result"
+cargo clippy --release --all-targets -- -D warnings || stop "cargo clippy found warnings (above)"
+
+# 4. Build outside the namespace (it has no registry access), then test inside it.
+cargo build --release --features checked --tests --bins --examples
 if [ "$(id -u)" = 0 ]; then ns=(unshare --net); else ns=(unshare -rn); fi
 "${ns[@]}" true 2>/dev/null || stop "'${ns[*]}' is not allowed here: user namespaces may be off \
 (sysctl kernel.unprivileged_userns_clone=1, or AppArmor's kernel.apparmor_restrict_unprivileged_userns=0), or run as root"
@@ -59,7 +67,7 @@ if [ "$(id -u)" = 0 ]; then ns=(unshare --net); else ns=(unshare -rn); fi
 # when every test passed, kept for inspection (and named) when one failed.
 scratch="$(mktemp -d "${TMPDIR:-/tmp}/dumpsim-tests.XXXXXX")"
 status=0
-TMPDIR="$scratch" "${ns[@]}" sh -c 'ip link set lo up && exec cargo test --offline "$@"' sh "$@" \
+TMPDIR="$scratch" "${ns[@]}" sh -c 'ip link set lo up && exec cargo test --release --features checked --offline "$@"' sh "$@" \
   || status=$?
 if [ "$status" = 0 ]; then
   rm -rf "$scratch"

@@ -1,4 +1,4 @@
-//! What is measured in a dump (PHYSICS.md §4.1).
+//! What is measured in a dump (docs/model.md §4.1).
 //!
 //! * Deposit profile: bins of one mean diameter along x; in each bin the thickness is the height of
 //!   the highest grain top `z_i + r_i` of the grains whose centres lie in it, and the mass is the sum

@@ -1,6 +1,6 @@
 //! Dimension-dependent types in one place (the rapier/parry convention).
 //!
-//! The model is a vertical 2D plane: `x` horizontal, `z` up (PHYSICS.md §0). Every other module
+//! The model is a vertical 2D plane: `x` horizontal, `z` up (docs/model.md §0). Every other module
 //! names [`Real`] and [`Vector`] instead of a concrete dimension, so a 3D variant would be a change
 //! of these aliases plus the few functions below, not a copy of the solvers.
 
@@ -16,7 +16,7 @@ pub fn vector(x: Real, z: Real) -> Vector {
     Vector::new(x, z)
 }
 
-/// The vector rotated by +90° (anticlockwise): the contact tangent of PHYSICS.md §1.1.
+/// The vector rotated by +90° (anticlockwise): the contact tangent of docs/model.md §1.1.
 #[inline(always)]
 pub fn perp(v: Vector) -> Vector {
     Vector::new(-v.y, v.x)

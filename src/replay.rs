@@ -48,6 +48,26 @@ pub enum ReplayError {
     Rerun(String),
 }
 
+impl ReplayError {
+    /// The error with the recording's name in front, unless it names it already (the reader's
+    /// errors do): every error of a replay says which file it is about.
+    fn in_file(self, label: &str) -> Self {
+        let named = |m: String| {
+            if m.contains(label) {
+                m
+            } else {
+                format!("{label}: {m}")
+            }
+        };
+        match self {
+            ReplayError::Read(e) => ReplayError::Read(e),
+            ReplayError::Scenario(m) => ReplayError::Scenario(named(m)),
+            ReplayError::Message(m) => ReplayError::Message(named(m)),
+            ReplayError::Rerun(m) => ReplayError::Rerun(named(m)),
+        }
+    }
+}
+
 fn rr<E: std::fmt::Display>(e: E) -> ReplayError {
     ReplayError::Rerun(e.to_string())
 }
@@ -477,6 +497,15 @@ fn check_grains(g: &GrainStates, s: &Scenario) -> Result<(), ReplayError> {
 /// Replays a recording into `rec`; `progress(bytes_read)` is called as it goes. A truncated file
 /// replays what it holds; the warning is in the report.
 pub fn replay<R: Read>(
+    reader: RecordingReader<R>,
+    rec: rerun::RecordingStream,
+    progress: &mut dyn FnMut(u64),
+) -> Result<ReplayReport, ReplayError> {
+    let label = reader.label().to_string();
+    replay_items(reader, rec, progress).map_err(|e| e.in_file(&label))
+}
+
+fn replay_items<R: Read>(
     mut reader: RecordingReader<R>,
     rec: rerun::RecordingStream,
     progress: &mut dyn FnMut(u64),

@@ -1,10 +1,12 @@
-//! Figures a user reads: deposit profiles for several depths (the counterpart of the paper's Fig. 5)
-//! and snapshots of grains with flow arrows (Figs. 2–4), each written as SVG and PNG.
+//! Figures a user reads: deposit profiles for several depths (the counterpart of the paper's Fig. 5),
+//! snapshots of grains over the flow speed with arrows and a colour key (Figs. 2 and 4), and the
+//! cloud's descent, front depth and spread against time beside the single grain's settling line
+//! w_t t (Fig. 3), each written as SVG and PNG.
 //!
 //! Text is laid out with DejaVu Sans, loaded from the system (Debian's `fonts-dejavu-core`); without
 //! it no figure can be drawn and the functions say so (a run goes on without its figures).
 
-use crate::analysis::Deposit;
+use crate::analysis::{CloudSample, Deposit};
 use crate::math::Real;
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -274,6 +276,21 @@ pub fn deposit_panels(
     svg_and_png!(stem, size, |root| draw_panels(root, panels, center, title))
 }
 
+/// The flow speed on the cells of a snapshot's window, drawn as a colour map under the grains.
+pub struct SpeedField<'a> {
+    /// Left and bottom edges of the first cell (m).
+    pub origin: (Real, Real),
+    /// Cell sizes along x and z (m).
+    pub cell: (Real, Real),
+    /// Cells along x (the row length of `speed`).
+    pub nx: usize,
+    /// |u| at the cell centres (m/s), row-major from the bottom row.
+    pub speed: &'a [Real],
+}
+
+/// Width of a snapshot's colour and arrow key (pixels).
+const KEY_WIDTH: u32 = 130;
+
 /// What a snapshot shows.
 pub struct Snapshot<'a> {
     /// Simulated time (s).
@@ -282,10 +299,69 @@ pub struct Snapshot<'a> {
     pub grains: &'a [(Real, Real, Real)],
     /// Flow arrows: (x, z, u, w) at sample points (m, m/s).
     pub arrows: &'a [(Real, Real, Real, Real)],
+    /// The flow speed under the grains, with a colour key; `None` for a figure without flow.
+    pub speed: Option<SpeedField<'a>>,
     /// Window shown: x from, x to, z from, z to (m).
     pub window: (Real, Real, Real, Real),
     /// Water depth (m).
     pub depth: Real,
+}
+
+/// The smallest of 1, 1.5, 2, 2.5, 3, 4, 5, 6, 8 × 10^k at or above `v` (> 0): a colour key's or
+/// an arrow key's range.
+pub fn nice_ceiling(v: Real) -> Real {
+    let e = 10f64.powf(v.log10().floor());
+    [1.0, 1.5, 2.0, 2.5, 3.0, 4.0, 5.0, 6.0, 8.0, 10.0]
+        .into_iter()
+        .map(|m| m * e)
+        .find(|&c| c >= v * (1.0 - 1e-12))
+        .unwrap_or(10.0 * e)
+}
+
+/// A light sequential colour map for speed (0 → pale yellow, 1 → deep blue; ColorBrewer's YlGnBu
+/// anchors), so that brown grains and black arrows stay readable on it.
+pub fn speed_colour(f: Real) -> RGBColor {
+    const STOPS: [(u8, u8, u8); 6] = [
+        (255, 255, 217),
+        (199, 233, 180),
+        (127, 205, 187),
+        (65, 182, 196),
+        (34, 94, 168),
+        (12, 44, 132),
+    ];
+    let f = if f.is_finite() {
+        f.clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let x = f * (STOPS.len() - 1) as Real;
+    let k = (x.floor() as usize).min(STOPS.len() - 2);
+    let t = x - k as Real;
+    let (a, b) = (STOPS[k], STOPS[k + 1]);
+    let mix = |p: u8, q: u8| (p as Real + t * (q as Real - p as Real)).round() as u8;
+    RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
+}
+
+/// A key's number: no decimals when whole, else as few as show it (to 0.01).
+fn round_label(v: Real) -> String {
+    if (v - v.round()).abs() < 1e-9 {
+        format!("{v:.0}")
+    } else if (10.0 * v - (10.0 * v).round()).abs() < 1e-9 {
+        format!("{v:.1}")
+    } else {
+        format!("{v:.2}")
+    }
+}
+
+/// An arrow from `(x, z)` along `(dx, dz)` (chart units) with a head a quarter of its length.
+fn arrow(x: f64, z: f64, dx: f64, dz: f64) -> [Vec<(f64, f64)>; 2] {
+    let (hx, hz) = (0.28 * dx, 0.28 * dz);
+    let tip = (x + dx, z + dz);
+    // The head's two barbs at ±25° from the shaft, drawn back from the tip.
+    let (c, s) = (0.906, 0.423);
+    let b1 = (tip.0 - (c * hx - s * hz), tip.1 - (s * hx + c * hz));
+    let b2 = (tip.0 - (c * hx + s * hz), tip.1 - (-s * hx + c * hz));
+    [vec![(x, z), tip], vec![b1, tip, b2]]
 }
 
 fn draw_snapshot<DB: DrawingBackend>(
@@ -294,73 +370,346 @@ fn draw_snapshot<DB: DrawingBackend>(
 ) -> Result<(), String> {
     root.fill(&WHITE).map_err(|e| e.to_string())?;
     let (x0, x1, z0, z1) = s.window;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(
-            format!("t = {:.2} s after release", s.time),
-            ("sans-serif", 20),
+    let cm = |v: Real| v * 100.0;
+    let vmax_data = s
+        .arrows
+        .iter()
+        .map(|a| (a.2 * a.2 + a.3 * a.3).sqrt())
+        .chain(s.speed.iter().flat_map(|f| f.speed.iter().copied()))
+        .filter(|v| v.is_finite())
+        .fold(0.0, Real::max);
+    // The colour key's range (m/s), a round number at or above the largest speed shown.
+    let vkey = nice_ceiling(vmax_data.max(1e-4));
+    let (plot, key) = if s.speed.is_some() {
+        let w = root.dim_in_pixel().0;
+        root.split_horizontally(w.saturating_sub(KEY_WIDTH))
+    } else {
+        let w = root.dim_in_pixel().0;
+        root.split_horizontally(w)
+    };
+    let title = if s.speed.is_some() {
+        format!(
+            "t = {:.2} s after release: grains, flow arrows and flow speed",
+            s.time
         )
+    } else {
+        format!("t = {:.2} s after release", s.time)
+    };
+    let mut chart = ChartBuilder::on(&plot)
+        .caption(title, ("sans-serif", 20))
         .margin(10)
         .x_label_area_size(35)
         .y_label_area_size(45)
-        .build_cartesian_2d(x0 * 100.0..x1 * 100.0, z0 * 100.0..z1 * 100.0)
+        .build_cartesian_2d(cm(x0)..cm(x1), cm(z0)..cm(z1))
         .map_err(|e| e.to_string())?;
     chart
         .configure_mesh()
+        .disable_mesh()
         .x_desc("x (cm)")
         .y_desc("z (cm)")
         .draw()
         .map_err(|e| e.to_string())?;
+    if let Some(f) = &s.speed {
+        chart
+            .draw_series(f.speed.iter().enumerate().filter_map(|(k, &v)| {
+                let (i, j) = ((k % f.nx) as Real, (k / f.nx) as Real);
+                let (xa, za) = (f.origin.0 + i * f.cell.0, f.origin.1 + j * f.cell.1);
+                let (xb, zb) = (xa + f.cell.0, za + f.cell.1);
+                if xb < x0 || xa > x1 {
+                    return None;
+                }
+                Some(Rectangle::new(
+                    [(cm(xa.max(x0)), cm(za)), (cm(xb.min(x1)), cm(zb))],
+                    speed_colour(v / vkey).filled(),
+                ))
+            }))
+            .map_err(|e| e.to_string())?;
+    }
     chart
         .draw_series(std::iter::once(PathElement::new(
-            vec![(x0 * 100.0, s.depth * 100.0), (x1 * 100.0, s.depth * 100.0)],
-            BLUE.mix(0.5),
+            vec![(cm(x0), cm(s.depth)), (cm(x1), cm(s.depth))],
+            BLUE.stroke_width(2),
         )))
         .map_err(|e| e.to_string())?;
-    let px_per_cm = root.dim_in_pixel().0 as Real / ((x1 - x0) * 100.0);
+    let px_per_cm = plot.dim_in_pixel().0 as Real / cm(x1 - x0);
     chart
         .draw_series(s.grains.iter().map(|&(x, z, r)| {
             Circle::new(
-                (x * 100.0, z * 100.0),
-                ((r * 100.0 * px_per_cm).max(1.0)) as i32,
-                RGBColor(150, 100, 40).filled(),
+                (cm(x), cm(z)),
+                ((cm(r) * px_per_cm).max(1.5)) as i32,
+                RGBColor(150, 95, 35).filled(),
             )
         }))
         .map_err(|e| e.to_string())?;
-    let vmax = s
-        .arrows
-        .iter()
-        .map(|a| (a.2 * a.2 + a.3 * a.3).sqrt())
-        .fold(1e-9, Real::max);
+    // Arrows: the arrow key's speed is drawn as long as the arrows' spacing.
     let spacing = if s.arrows.len() > 1 {
         ((s.arrows[1].0 - s.arrows[0].0).abs()).max(1e-3)
     } else {
         0.01
     };
-    let scale = 0.9 * spacing / vmax * 100.0;
-    chart
-        .draw_series(
-            s.arrows
-                .iter()
-                .filter(|a| a.2 != 0.0 || a.3 != 0.0)
-                .map(|&(x, z, u, w)| {
-                    PathElement::new(
-                        vec![
-                            (x * 100.0, z * 100.0),
-                            (x * 100.0 + u * scale, z * 100.0 + w * scale),
-                        ],
-                        BLACK.mix(0.7),
-                    )
-                }),
-        )
-        .map_err(|e| e.to_string())?;
+    // The arrow key: a round number at or above the 90th percentile of the arrows' speeds, so that
+    // the circulation is seen where it is moderate; the few faster arrows (shown white on the
+    // darkest colours) are cut at 1.5 spacings, so that they stay in their place.
+    let mut speeds: Vec<Real> = s
+        .arrows
+        .iter()
+        .map(|a| (a.2 * a.2 + a.3 * a.3).sqrt())
+        .filter(|v| v.is_finite() && *v > 0.0)
+        .collect();
+    speeds.sort_by(|a, b| a.total_cmp(b));
+    let p90 = speeds
+        .get((0.9 * speeds.len() as Real) as usize)
+        .or(speeds.last())
+        .copied()
+        .unwrap_or(0.0);
+    let akey = nice_ceiling(p90.max(1e-4));
+    let scale = spacing / akey;
+    // Arrows slower than a twentieth of the key are left out: in still water they would be dots.
+    let shown = s.arrows.iter().filter(|a| {
+        let v = (a.2 * a.2 + a.3 * a.3).sqrt();
+        v.is_finite() && v > 0.05 * akey
+    });
+    for &(x, z, u, w) in shown {
+        let v = (u * u + w * w).sqrt();
+        let colour = if s.speed.is_some() && v / vkey > 0.6 {
+            WHITE
+        } else {
+            BLACK
+        };
+        let cut = (1.5 * akey / v).min(1.0);
+        for line in arrow(cm(x), cm(z), cm(u * scale * cut), cm(w * scale * cut)) {
+            chart
+                .draw_series(std::iter::once(PathElement::new(
+                    line,
+                    colour.stroke_width(2),
+                )))
+                .map_err(|e| e.to_string())?;
+        }
+    }
+    if s.speed.is_some() {
+        draw_speed_key(&key, vkey, akey, cm(spacing))?;
+    }
     root.present().map_err(|e| e.to_string())
+}
+
+/// The colour bar of a snapshot (0 to `vkey` m/s, in cm/s) and the arrow key below it (an arrow
+/// `spacing_cm` long on the x axis is `akey` m/s).
+fn draw_speed_key<DB: DrawingBackend>(
+    key: &DrawingArea<DB, Shift>,
+    vkey: Real,
+    akey: Real,
+    spacing_cm: Real,
+) -> Result<(), String> {
+    let h = key.dim_in_pixel().1 as i32;
+    let (top, bottom) = (45, h - 70);
+    let (bx0, bx1) = (10, 30);
+    let text = ("sans-serif", 13).into_font();
+    key.draw(&Text::new("speed (cm/s)", (4, 22), text.clone()))
+        .map_err(|e| e.to_string())?;
+    let n = (bottom - top).max(1);
+    for p in 0..n {
+        let f = 1.0 - p as Real / n as Real;
+        key.draw(&Rectangle::new(
+            [(bx0, top + p), (bx1, top + p + 1)],
+            speed_colour(f).filled(),
+        ))
+        .map_err(|e| e.to_string())?;
+    }
+    key.draw(&Rectangle::new([(bx0, top), (bx1, bottom)], BLACK))
+        .map_err(|e| e.to_string())?;
+    for k in 0..=4 {
+        let f = k as Real / 4.0;
+        let y = bottom - (f * (bottom - top) as Real).round() as i32;
+        let label = round_label(f * vkey * 100.0);
+        key.draw(&PathElement::new(vec![(bx1, y), (bx1 + 5, y)], BLACK))
+            .map_err(|e| e.to_string())?;
+        key.draw(&Text::new(label, (bx1 + 8, y - 6), text.clone()))
+            .map_err(|e| e.to_string())?;
+    }
+    // The arrow key: what an arrow's length means (an arrow as long as the arrows' spacing on the
+    // x axis moves at the top of the colour bar).
+    key.draw(&Text::new(
+        format!("arrow {spacing_cm:.0} cm long"),
+        (4, h - 50),
+        text.clone(),
+    ))
+    .map_err(|e| e.to_string())?;
+    key.draw(&Text::new(
+        format!("= {} cm/s", round_label(akey * 100.0)),
+        (4, h - 34),
+        text,
+    ))
+    .map_err(|e| e.to_string())?;
+    Ok(())
 }
 
 /// Writes `stem.svg` and `stem.png` with a snapshot; returns the files written.
 pub fn snapshot(s: &Snapshot, stem: &Path) -> Result<Vec<PathBuf>, ReportError> {
-    let (w, h) = (
-        1000u32,
-        ((1000.0 * (s.window.3 - s.window.2) / (s.window.1 - s.window.0)) as u32).clamp(200, 900),
-    );
-    svg_and_png!(stem, (w, h), |root| draw_snapshot(root, s))
+    let plot_w = 1000u32;
+    let key_w = if s.speed.is_some() { KEY_WIDTH } else { 0 };
+    let h = ((plot_w as Real * (s.window.3 - s.window.2) / (s.window.1 - s.window.0)) as u32)
+        .clamp(200, 900);
+    svg_and_png!(stem, (plot_w + key_w, h), |root| draw_snapshot(root, s))
+}
+
+/// What the descent figure shows (the counterpart of the paper's Fig. 3).
+pub struct Descent<'a> {
+    /// The cloud's time series.
+    pub series: &'a [CloudSample],
+    /// Water depth (m).
+    pub depth: Real,
+    /// The single grain's settling speed under the scenario's drag law (m/s).
+    pub terminal_speed: Real,
+    /// A line for the title (scenario, depth, coupling).
+    pub label: String,
+}
+
+fn draw_descent<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    d: &Descent,
+) -> Result<(), String> {
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    let (title, body) = root.split_vertically(34);
+    title
+        .draw(&Text::new(
+            format!("Descent of the cloud: {}", d.label),
+            (12, 8),
+            ("sans-serif", 20).into_font(),
+        ))
+        .map_err(|e| e.to_string())?;
+    let (top, bottom) = body.split_vertically(body.dim_in_pixel().1 / 2);
+    let in_water: Vec<&CloudSample> = d.series.iter().filter(|c| c.released > 0).collect();
+    let t_end = d.series.last().map_or(1.0, |c| c.time).max(0.1);
+    let h_cm = d.depth * 100.0;
+
+    let mut chart = ChartBuilder::on(&top)
+        .margin(12)
+        .x_label_area_size(35)
+        .y_label_area_size(55)
+        .build_cartesian_2d(0.0..t_end, (h_cm * 1.08)..0.0)
+        .map_err(|e| e.to_string())?;
+    chart
+        .configure_mesh()
+        .x_desc("time after release (s)")
+        .y_desc("front depth (cm)")
+        .draw()
+        .map_err(|e| e.to_string())?;
+    chart
+        .draw_series(LineSeries::new(
+            in_water.iter().map(|c| (c.time, c.front_depth * 100.0)),
+            BLUE.stroke_width(2),
+        ))
+        .map_err(|e| e.to_string())?
+        .label("cloud front (5th percentile of grain height)")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE.stroke_width(2)));
+    let t_floor = (d.depth / d.terminal_speed.max(1e-9)).min(t_end);
+    let w_t = d.terminal_speed;
+    chart
+        .draw_series(DashedLineSeries::new(
+            (0..=50).map(|k| {
+                let t = t_floor * k as f64 / 50.0;
+                (t, w_t * t * 100.0)
+            }),
+            6,
+            4,
+            BLACK.stroke_width(1),
+        ))
+        .map_err(|e| e.to_string())?
+        .label(format!("one grain alone: w_t = {:.1} cm/s", w_t * 100.0))
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
+    chart
+        .draw_series(std::iter::once(PathElement::new(
+            vec![(0.0, h_cm), (t_end, h_cm)],
+            RGBColor(150, 95, 35).stroke_width(2),
+        )))
+        .map_err(|e| e.to_string())?
+        .label("floor")
+        .legend(|(x, y)| {
+            PathElement::new(
+                vec![(x, y), (x + 20, y)],
+                RGBColor(150, 95, 35).stroke_width(2),
+            )
+        });
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| e.to_string())?;
+
+    let smax = in_water
+        .iter()
+        .map(|c| c.spread * 100.0)
+        .fold(1.0, f64::max)
+        * 1.1;
+    let mut chart = ChartBuilder::on(&bottom)
+        .margin(12)
+        .x_label_area_size(35)
+        .y_label_area_size(55)
+        .build_cartesian_2d(0.0..t_end, 0.0..smax)
+        .map_err(|e| e.to_string())?;
+    chart
+        .configure_mesh()
+        .x_desc("time after release (s)")
+        .y_desc("spread (cm)")
+        .draw()
+        .map_err(|e| e.to_string())?;
+    chart
+        .draw_series(LineSeries::new(
+            in_water.iter().map(|c| (c.time, c.spread * 100.0)),
+            RED.stroke_width(2),
+        ))
+        .map_err(|e| e.to_string())?
+        .label("horizontal spread of the grains (5-95 % of x)")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED.stroke_width(2)));
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| e.to_string())?;
+    root.present().map_err(|e| e.to_string())
+}
+
+/// Writes `stem.svg` and `stem.png` with the cloud's front depth and spread against time beside the
+/// single grain's settling line; returns the files written.
+pub fn descent(d: &Descent, stem: &Path) -> Result<Vec<PathBuf>, ReportError> {
+    svg_and_png!(stem, (1000, 700), |root| draw_descent(root, d))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn key_ranges_are_the_round_number_at_or_above_the_largest_value() {
+        for (v, want) in [
+            (0.0224, 0.025),
+            (0.025, 0.025),
+            (0.026, 0.03),
+            (0.11, 0.15),
+            (3.5, 4.0),
+            (7.0, 8.0),
+            (8.5, 10.0),
+        ] {
+            let got = nice_ceiling(v);
+            assert!((got - want).abs() < 1e-12 * want, "{v}: {got} != {want}");
+        }
+    }
+
+    #[test]
+    fn speed_colours_run_from_pale_to_deep_and_clamp_outside() {
+        assert_eq!(speed_colour(0.0), RGBColor(255, 255, 217));
+        assert_eq!(speed_colour(1.0), RGBColor(12, 44, 132));
+        assert_eq!(speed_colour(-1.0), speed_colour(0.0));
+        assert_eq!(speed_colour(2.0), speed_colour(1.0));
+        assert_eq!(speed_colour(Real::NAN), speed_colour(0.0));
+        // Darker (smaller sum of channels) as the speed grows.
+        let lum = |c: RGBColor| c.0 as u32 + c.1 as u32 + c.2 as u32;
+        assert!((1..=10).all(
+            |k| lum(speed_colour(k as Real / 10.0)) < lum(speed_colour((k - 1) as Real / 10.0))
+        ));
+    }
 }

@@ -7,8 +7,30 @@
 //! (`crate::threads`) supplies one that runs them on a pool. Either way every job does the same
 //! floating-point operations in the same order, so the results are the same bits for any number of
 //! threads, and the core itself stays free of threads and clocks.
+//!
+//! The hot loops (the DEM's pair loop and grain update, the fluid's momentum stage and direct
+//! pressure solve) are compiled twice, for the build's baseline and with AVX2, and [`avx2`] is the
+//! one place that decides which copy runs. Both copies do the same IEEE operations in the same
+//! order (Rust never fuses a multiply and an add on its own, and AVX2 does not enable FMA), so the
+//! choice never changes a bit.
 
 use std::sync::Arc;
+
+/// Whether a loop compiled twice takes its AVX2 copy: when the caller allows it (`allowed`; false
+/// forces the baseline, for checking that the bits do not depend on the choice) and this processor
+/// has AVX2. A call of an AVX2 copy is sound exactly when this returned true.
+#[inline]
+pub fn avx2(allowed: bool) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        allowed && std::arch::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        let _ = allowed;
+        false
+    }
+}
 
 /// A job: a closure run once, possibly on another thread, before [`Workers::run`] returns.
 pub type Job<'a> = Box<dyn FnOnce() + Send + 'a>;

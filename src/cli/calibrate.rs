@@ -1,5 +1,5 @@
 //! `dumpsim calibrate repose`: the angle of repose under water against the rolling friction μ_r
-//! (the calibration of the default μ_r, PHYSICS.md §1.1b; set-up in `dumpsim::scenario::repose`).
+//! (the calibration of the default μ_r, docs/model.md §1.1b; set-up in `dumpsim::scenario::repose`).
 
 use crate::cli::common::{bar, load_scenario};
 use crate::cli::jobs::parallel;
@@ -58,6 +58,7 @@ fn draw_heap(dir: &std::path::Path, mu_r: f64, s: &dumpsim::scenario::Scenario, 
         time: run.time,
         grains: &run.grains,
         arrows: &[],
+        speed: None,
         window: (c - 0.15, c + 0.15, 0.0, 0.08),
         depth: s.water.depth,
     };

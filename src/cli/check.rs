@@ -181,7 +181,7 @@ fn stop_node(child: &mut std::process::Child) {
         }
         std::thread::sleep(Duration::from_millis(50));
     }
-    crate::cli::signals::terminate(child.id());
+    crate::cli::signals::terminate(child);
     let _ = child.wait();
 }
 

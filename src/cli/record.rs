@@ -180,4 +180,7 @@ impl<A: Observer, B: Observer> Observer for Both<'_, A, B> {
         self.0.finished(m);
         self.1.finished(m);
     }
+    fn stop_requested(&self) -> bool {
+        self.0.stop_requested() || self.1.stop_requested()
+    }
 }

@@ -7,7 +7,7 @@ use dumpsim::cosim::driver::{
     run_coupled_on, Clock, CoupledError, CoupledOutcome, DemSide, Observer,
 };
 use dumpsim::cosim::fluid_side::FluidSide;
-use dumpsim::report::{ProfileCurve, Snapshot};
+use dumpsim::report::{ProfileCurve, Snapshot, SpeedField};
 use dumpsim::scenario::barge::Progress;
 use dumpsim::scenario::Scenario;
 use dumpsim::scenario::{CouplingMode, FluidModel};
@@ -119,7 +119,9 @@ pub fn draw_snapshot(
     let fl = &fluid.fluid;
     let half = (1.5 * s.water.depth).max(0.25).min(0.5 * s.tank.width);
     let (x0, x1) = (s.barge.center - half, s.barge.center + half);
-    let stride = ((0.02 / fl.grid.dx).round() as usize).max(1);
+    // Arrows every 2 cm, closer in shallow water (ten rows over the depth at least).
+    let spacing = (s.water.depth / 10.0).min(0.02);
+    let stride = ((spacing / fl.grid.dx).round() as usize).max(1);
     let mut arrows = vec![];
     for j in (stride / 2..fl.grid.nz).step_by(stride) {
         for i in (stride / 2..fl.grid.nx).step_by(stride) {
@@ -133,10 +135,30 @@ pub fn draw_snapshot(
             arrows.push((x, z, u, w));
         }
     }
+    // The flow speed at the cell centres of the window's columns, under the grains.
+    let (i0, i1) = (
+        ((x0 / fl.grid.dx).floor().max(0.0) as usize).min(fl.grid.nx),
+        ((x1 / fl.grid.dx).ceil().max(0.0) as usize).min(fl.grid.nx),
+    );
+    let mut speed = Vec::with_capacity((i1 - i0) * fl.grid.nz);
+    for j in 0..fl.grid.nz {
+        for i in i0..i1 {
+            let (ii, jj) = (i as isize, j as isize);
+            let u = 0.5 * (fl.u.at(ii, jj) + fl.u.at(ii + 1, jj));
+            let w = 0.5 * (fl.w.at(ii, jj) + fl.w.at(ii, jj + 1));
+            speed.push((u * u + w * w).sqrt());
+        }
+    }
     let snap = Snapshot {
         time,
         grains,
         arrows: &arrows,
+        speed: Some(SpeedField {
+            origin: (i0 as f64 * fl.grid.dx, 0.0),
+            cell: (fl.grid.dx, fl.grid.dz),
+            nx: i1 - i0,
+            speed: &speed,
+        }),
         window: (x0, x1, 0.0, s.water.depth + 0.08),
         depth: s.water.depth,
     };
@@ -192,7 +214,7 @@ impl Snapshots {
 
 impl Observer for Watch {
     fn interval(&mut self, step: u64, dem: &DemSide, fluid: &FluidSide) {
-        let g = &dem.dump.world.grains;
+        let g = &dem.dump.world.grains();
         let grains = || {
             (0..g.len())
                 .map(|i| (g.position[i].x, g.position[i].y, g.radius[i]))
@@ -200,6 +222,10 @@ impl Observer for Watch {
         };
         self.snaps
             .due(dem.time_of(step), dem.dump.scenario(), grains, fluid);
+    }
+
+    fn stop_requested(&self) -> bool {
+        crate::cli::signals::stop_requested()
     }
 
     fn progress(&mut self, p: Progress) {
@@ -221,6 +247,26 @@ fn profile_figure(
         deposit: &outcome.dump.deposit,
     }];
     dumpsim::report::deposit_profiles(&curves, scenario.barge.center, &out.join("deposit-profile"))
+}
+
+/// The descent figure of one run (front depth and spread against time; the paper's Fig. 3).
+fn descent_figure(
+    scenario: &Scenario,
+    outcome: &CoupledOutcome,
+    out: &std::path::Path,
+) -> Result<Vec<PathBuf>, dumpsim::report::ReportError> {
+    let d = dumpsim::report::Descent {
+        series: &outcome.dump.series,
+        depth: scenario.water.depth,
+        terminal_speed: outcome.dump.terminal_speed,
+        label: format!(
+            "{}, h = {} cm, {} coupling",
+            scenario.name,
+            scenario.water.depth * 100.0,
+            dumpsim::scenario::Choice::name(scenario.coupling.mode)
+        ),
+    };
+    dumpsim::report::descent(&d, &out.join("descent"))
 }
 
 /// Writes `summary.json` (or another name) for an outcome.
@@ -275,6 +321,8 @@ pub fn run(mut args: RunArgs) -> anyhow::Result<()> {
         );
     }
     tracing::info!(scenario = %scenario.name, out = %out.display(), mode = ?scenario.coupling.mode, "coupled barge dump, in process");
+    // Ctrl-C and SIGTERM stop the run after the interval under way, with a partial summary.
+    crate::cli::signals::install();
     let mut clock = WallClock::start();
     let mut obs = Watch::new(bar(args.quiet), args.snapshots.clone(), out.clone());
     let rec_path = recording_path(&args, &scenario);
@@ -338,6 +386,10 @@ fn report(
     match profile_figure(scenario, outcome, out) {
         Ok(files) => figures.extend(files),
         Err(e) => tracing::warn!("deposit profile figure not written: {e}"),
+    }
+    match descent_figure(scenario, outcome, out) {
+        Ok(files) => figures.extend(files),
+        Err(e) => tracing::warn!("descent figure not written: {e}"),
     }
     figures.sort();
     let (summary, path) = write_summary(scenario, outcome, wall, &out.join("summary.json"))?;

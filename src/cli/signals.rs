@@ -33,11 +33,18 @@ pub fn stop_requested() -> bool {
     STOP.load(Ordering::SeqCst)
 }
 
-/// Sends SIGTERM to a child process.
-pub fn terminate(pid: u32) {
-    // SAFETY: plain kill(2) on a pid we spawned.
+/// Sends SIGTERM to a child process that has not been reaped. A child whose exit status has been
+/// collected (by `try_wait` or `wait`) is left alone: its pid is free and may by now belong to
+/// another process.
+pub fn terminate(child: &mut std::process::Child) {
+    if !matches!(child.try_wait(), Ok(None)) {
+        return;
+    }
+    // SAFETY: plain kill(2). The child was running at `try_wait` above and is not reaped: a pid is
+    // reused only after its zombie has been waited for, which only this handle does, so the pid is
+    // still this child's (at worst a zombie, for which the signal is harmless).
     unsafe {
-        libc::kill(pid as libc::pid_t, libc::SIGTERM);
+        libc::kill(child.id() as libc::pid_t, libc::SIGTERM);
     }
 }
 

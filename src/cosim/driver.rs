@@ -33,6 +33,12 @@ pub enum CoupledError {
     /// Exchange.
     #[error("coupling: {0}")]
     Protocol(#[from] ProtocolError),
+    /// The observer asked the run to stop (Ctrl-C on the command line).
+    #[error("stopped on request after coupling step {step}")]
+    Interrupted {
+        /// The last coupling step completed.
+        step: u64,
+    },
     /// The run stopped part-way; what it had computed until then is kept.
     #[error("{source}")]
     Stopped {
@@ -98,7 +104,7 @@ impl DemSide {
                 phase: "coupling",
                 source: e,
             })?;
-        let n = dump.world.grains.len();
+        let n = dump.world.grains().len();
         let rw = dump.scenario().water.density;
         let series = vec![dump.sample()];
         Ok(Self {
@@ -120,9 +126,8 @@ impl DemSide {
 
     /// The grain states of step `k` (the fluid force averaged over the interval that ended).
     pub fn states(&mut self, k: u64) -> GrainStates {
-        let g = &mut self.dump.world.grains;
-        let imp = g.take_fluid_impulse();
-        let cimp = g.take_contact_impulse();
+        let (imp, cimp) = self.dump.world.take_impulses();
+        let g = self.dump.world.grains();
         let inv = if k == 0 { 0.0 } else { 1.0 / self.interval };
         GrainStates {
             version: CONTRACT_VERSION,
@@ -214,7 +219,7 @@ impl DemSide {
     fn check_end(&mut self) -> Option<EndReason> {
         let r = self.dump.scenario().run.clone();
         let t = self.time_of(self.step);
-        let g = &self.dump.world.grains;
+        let g = &self.dump.world.grains();
         if g.count_slower_than(r.rest_speed) >= analysis::share_of(r.rest_fraction, g.len()) {
             let since = *self.rest_since.get_or_insert(t);
             if t - since >= r.rest_duration - 1e-12 {
@@ -230,7 +235,7 @@ impl DemSide {
     pub fn outcome(&self, ended_by: EndReason) -> DumpOutcome {
         let s = self.dump.scenario();
         let h = s.water.depth;
-        let g = &self.dump.world.grains;
+        let g = &self.dump.world.grains();
         let released: Vec<_> = (0..g.len())
             .filter(|&i| g.position[i].y < h)
             .map(|i| (g.position[i], g.radius[i], g.mass[i]))
@@ -323,6 +328,11 @@ pub trait Observer {
     fn field(&mut self, _m: &super::messages::FluidField) {}
     /// The final message.
     fn finished(&mut self, _m: &Finish) {}
+    /// Asked after every interval: true stops the run there, with what it computed so far
+    /// ([`CoupledError::Stopped`] around [`CoupledError::Interrupted`]).
+    fn stop_requested(&self) -> bool {
+        false
+    }
 }
 
 /// Observes nothing.
@@ -386,7 +396,7 @@ pub fn run_released_on(
     let s = &dump.scenario().clone();
     let mut dem = DemSide::new(dump, s.coupling.interval)?;
     let mut fluid = FluidSide::from_scenario(s)?;
-    let n = dem.dump.world.grains.len();
+    let n = dem.dump.world.grains().len();
     let mut de = DemEndpoint::new();
     let mut fe = FluidEndpoint::new(s.coupling.exchange);
     let mut split = TimeSplit::default();
@@ -411,6 +421,9 @@ pub fn run_released_on(
                             time: dem.time_of(k),
                             end: end_time,
                         });
+                        if obs.stop_requested() {
+                            return Err(CoupledError::Interrupted { step: k });
+                        }
                     }
                     let t = clock.now();
                     if advancing {

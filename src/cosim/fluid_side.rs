@@ -1,7 +1,7 @@
 //! The fluid side of the coupling: the MAC solver on the tank, the grain ↔ grid transfers, and the
 //! answers to the protocol's commands.
 //!
-//! * `momentum` coupling (the default, PHYSICS.md §2.1): ρ stays ρw and the faces receive the
+//! * `momentum` coupling (the default, docs/model.md §2.1): ρ stays ρw and the faces receive the
 //!   acceleration −S Bᵀ(F_i)/(ρw Δx Δz b), F_i the fluid force on grain i (drag plus added-mass
 //!   reaction) averaged over the interval; the velocity is sampled through B S so that spreading and
 //!   sampling are adjoint. For a grain settling at w_t the vertical reaction is its submerged weight;
@@ -38,7 +38,7 @@ pub struct FluidSide {
     pub fluid: FluidWorld,
     /// Moves grain quantities onto the grid and fluid values back to the grains.
     pub transfer: GridCoupling,
-    /// How grains and fluid exchange momentum (PHYSICS.md §2).
+    /// How grains and fluid exchange momentum (docs/model.md §2).
     pub mode: CouplingMode,
     /// Coupling interval (s).
     pub interval: Real,

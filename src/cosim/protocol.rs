@@ -2,7 +2,7 @@
 //! each takes what arrived and answers with the commands its owner must carry out, so the same code
 //! drives the in-process run and the DDS nodes, and the sequencing is testable without a network.
 //!
-//! Exchange per coupling interval k (PHYSICS.md §3). The DEM always advances t_k → t_{k+1} with the
+//! Exchange per coupling interval k (docs/model.md §3). The DEM always advances t_k → t_{k+1} with the
 //! fluid samples of step k and then publishes its grain states of step k+1.
 //! * Serial (default): on the grain states of step k the fluid deposits them, advances
 //!   t_{k−1} → t_k (not for k = 0), samples at the grains and publishes the samples of step k.

@@ -1,4 +1,4 @@
-//! Grains ↔ grid (PHYSICS.md §2.1, §2.4): deposition of solid fraction and mixture density,
+//! Grains ↔ grid (docs/model.md §2.1, §2.4): deposition of solid fraction and mixture density,
 //! interpolation at grain centres, and the spreading of per-grain forces with the exact transpose.
 //!
 //! * Bilinear interpolation B from the nodes of a staggered location (u faces, w faces or cell

@@ -1,4 +1,4 @@
-//! Fluid force on a grain (paper eqs. 4–6, PHYSICS.md §1.2).
+//! Fluid force on a grain (paper eqs. 4–6, docs/model.md §1.2).
 //!
 //! With the grain velocity relative to the fluid `u' = v_p − u_f` and `Re = d |u'| / ν`:
 //!
@@ -96,7 +96,7 @@ impl DragLaw {
 }
 
 /// The paper's closed form for the terminal speed with `C_D = 24/Re + 2`:
-/// `w_t = sqrt(36ν²/d² + (2/3) R g d) − 6ν/d` (PHYSICS.md §1.2).
+/// `w_t = sqrt(36ν²/d² + (2/3) R g d) − 6ν/d` (docs/model.md §1.2).
 pub fn paper_terminal_speed(d: Real, rho_s: Real, rho_w: Real, nu: Real, g: Real) -> Real {
     let r = rho_s / rho_w - 1.0;
     (36.0 * nu * nu / (d * d) + 2.0 / 3.0 * r * g * d).sqrt() - 6.0 * nu / d

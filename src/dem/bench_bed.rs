@@ -1,4 +1,4 @@
-//! The dense hexagonal bed of the LAMMPS benchmark anchor (`../shared/bench/lammps_bed2d.in`).
+//! The dense hexagonal bed of the LAMMPS benchmark anchor (`bench/lammps_bed2d.in`).
 //!
 //! LAMMPS `lattice hex 1.16` in 2D reduced units has a rectangular unit cell a × a√3 with basis atoms
 //! (0, 0) and (½, ½), where the reduced density 2/(a²√3) = 1.16 gives a = 0.99773: disks of diameter 1
@@ -97,9 +97,9 @@ pub fn bed_parameters(m: Real) -> DemParameters {
 mod tests {
     #[test]
     fn bed_has_the_lammps_atom_count() {
-        // LAMMPS reports 39,701 atoms for nx = 200, ny = 100 (../shared/bench/README.md).
+        // LAMMPS reports 39,701 atoms for nx = 200, ny = 100 (bench/README.md).
         let w = super::hex_bed(200, 100, 1).unwrap();
-        assert_eq!(w.grains.len(), 39_701);
+        assert_eq!(w.grains().len(), 39_701);
     }
 
     #[test]
@@ -107,7 +107,7 @@ mod tests {
         // LAMMPS's gran/hooke/history damps the normal force by m_eff γ_n v_n (γ_n = 50) and, with
         // dampflag = 0, has no tangential dashpot (γ_t = 0); K_t = 2/7 K_n for the NULL, μ = 0.5.
         let w = super::hex_bed(4, 3, 1).unwrap();
-        let m = w.grains.mass[0];
+        let m = w.grains().mass[0];
         let c = super::bed_parameters(m).contact;
         let meff = 0.5 * m;
         let eta_n = c.normal_damping_factor() * meff.sqrt();

@@ -14,7 +14,7 @@
 //! so that every grain can sum its own forces in a fixed order whatever thread computes them, and
 //! notes each pair's row grain (`owner`), so that the pair loop needs no row bookkeeping.
 
-use super::contact_law::{ContactParameters, RollingConstants};
+use super::contact_law::{constants, ContactParameters, RollingConstants};
 use super::grain_set::GrainSet;
 use super::wall::WallSet;
 use crate::math::{Real, Vector};
@@ -133,22 +133,14 @@ impl NeighborList {
         let law = self.rolling_law;
         let mut rolling = Vec::with_capacity(if law.is_some() { new_partner.len() } else { 0 });
         let old_ok = self.start.len() == n + 1;
-        let about =
-            |k: usize| 1.0 / (grains.inertia[k] + grains.mass[k] * grains.radius[k].powi(2));
         for i in 0..n {
             let (a, b) = (new_start[i] as usize, new_start[i + 1] as usize);
             for &j in &new_partner[a..b] {
                 let j = j as usize;
-                let (mi, mj) = (grains.mass[i], grains.mass[j]);
-                new_meff.push((mi * mj / (mi + mj)).sqrt());
+                new_meff.push(constants::pair_sqrt_meff(grains, i, j));
                 new_owner.push(i as u32);
                 if let Some(c) = &law {
-                    let (ri, rj) = (grains.radius[i], grains.radius[j]);
-                    // A grain whose rotation is locked (infinite inertia) takes no rolling moment.
-                    let turns = grains.inertia[i].is_finite() && grains.inertia[j].is_finite();
-                    rolling.push(turns.then(|| {
-                        RollingConstants::new(c, ri * rj / (ri + rj), 1.0 / (about(i) + about(j)))
-                    }));
+                    rolling.push(constants::pair_rolling(c, grains, i, j));
                 }
             }
             if old_ok {

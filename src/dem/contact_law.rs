@@ -1,5 +1,5 @@
 //! The grain contact law of Cundall & Strack (1979), as used by the paper (eqs. 1–3) and specified in
-//! PHYSICS.md §1.1.
+//! docs/model.md §1.1.
 //!
 //! For a pair with unit normal `n` (from i towards j), tangent `t = n` rotated +90°, overlap `δ`,
 //! normal approach speed `v_n` and tangential slip speed `v_t` at the contact point:
@@ -16,14 +16,14 @@
 //! and, below, rolling resistance ([`Rolling`], [`rolling_moment`]); [`ContactLaw::evaluate`]
 //! composes the first three in that order.
 //!
-//! Damping `η = 2ζ sqrt(m_eff K)` with the damping ratio ζ. PHYSICS.md derives ζ from a restitution
+//! Damping `η = 2ζ sqrt(m_eff K)` with the damping ratio ζ. docs/model.md derives ζ from a restitution
 //! coefficient with the classical formula `ζ = −ln e / sqrt(π² + ln² e)`, which is exact for a linear
 //! spring–dashpot whose contact ends when the overlap returns to zero. With the no-tension joint the
 //! contact ends earlier, when the force returns to zero, and the rebound is livelier. Schwager & Pöschel
 //! (2007, Phys. Rev. E 75, 051304) give that case in closed form; [`no_tension_restitution`] evaluates
 //! it and [`DampingCalibration::NoTension`] inverts it so that the set `e` is what a collision returns.
 //!
-//! *Rolling resistance* (PHYSICS.md §1.1b; Ai, Chen, Rotter & Ooi 2011, Powder Technol. 206, 269–282,
+//! *Rolling resistance* (docs/model.md §1.1b; Ai, Chen, Rotter & Ooi 2011, Powder Technol. 206, 269–282,
 //! model "type C", the elastic–plastic spring–dashpot). Disks without it roll like ball bearings; real
 //! sand grains are angular and do not. With the relative rolling rate `ω_r = ω_i − ω_j` (ω_j = 0 for a
 //! wall) and the rolling radius `R_r = r_i r_j/(r_i + r_j)` (r_i for a wall):
@@ -51,6 +51,7 @@
 //! step stands for the interval [t − Δt/2, t + Δt/2], and w stretches it back to the true onset. This
 //! changes the numerics only; the law is the same.
 
+use super::grain_set::GrainSet;
 use crate::math::Real;
 use serde::{Deserialize, Serialize};
 
@@ -58,7 +59,7 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum DampingCalibration {
-    /// PHYSICS.md's formula ζ = −ln e / sqrt(π² + ln² e) (exact when the force may turn tensile).
+    /// docs/model.md's formula ζ = −ln e / sqrt(π² + ln² e) (exact when the force may turn tensile).
     Classic,
     /// ζ solved so that the law *with* its no-tension joint returns exactly `e` (the default: a user
     /// who sets e = 0.3 gets 0.3).
@@ -378,6 +379,55 @@ pub struct RollingConstants {
     pub arm: Real,
 }
 
+/// The per-contact constants of the law, built here and nowhere else: what the neighbour list keeps
+/// beside each listed pair and the integrator beside each grain's wall contacts, computed when they
+/// are built instead of every step.
+pub mod constants {
+    use super::{ContactParameters, GrainSet, Real, RollingConstants};
+
+    /// √m_eff of grains `i` and `j` (m_eff = m_i m_j/(m_i + m_j)): the dashpots' η = 2ζ √K √m_eff.
+    #[inline]
+    pub fn pair_sqrt_meff(g: &GrainSet, i: usize, j: usize) -> Real {
+        let (mi, mj) = (g.mass[i], g.mass[j]);
+        (mi * mj / (mi + mj)).sqrt()
+    }
+
+    /// The rolling constants of the contact of grains `i` and `j` under `c`: rolling radius
+    /// r_i r_j/(r_i + r_j) and the effective moment of inertia about the contact,
+    /// 1/(1/(I_i + m_i r_i²) + 1/(I_j + m_j r_j²)). `None` when either grain's rotation is locked
+    /// (infinite inertia): such a pair takes no rolling moment.
+    #[inline]
+    pub fn pair_rolling(
+        c: &ContactParameters,
+        g: &GrainSet,
+        i: usize,
+        j: usize,
+    ) -> Option<RollingConstants> {
+        let about = |k: usize| 1.0 / (g.inertia[k] + g.mass[k] * g.radius[k].powi(2));
+        let (ri, rj) = (g.radius[i], g.radius[j]);
+        let turns = g.inertia[i].is_finite() && g.inertia[j].is_finite();
+        turns.then(|| RollingConstants::new(c, ri * rj / (ri + rj), 1.0 / (about(i) + about(j))))
+    }
+
+    /// √m of grain `i`: a wall is an immovable partner, so m_eff = m.
+    #[inline]
+    pub fn wall_sqrt_mass(g: &GrainSet, i: usize) -> Real {
+        g.mass[i].sqrt()
+    }
+
+    /// The rolling constants of grain `i` against a wall (infinite radius and inertia): rolling
+    /// radius r_i, moment of inertia about the contact I_i + m_i r_i². `None` when the grain's
+    /// rotation is locked.
+    #[inline]
+    pub fn wall_rolling(c: &ContactParameters, g: &GrainSet, i: usize) -> Option<RollingConstants> {
+        let (mass, ri) = (g.mass[i], g.radius[i]);
+        g.inertia[i].is_finite().then(|| {
+            let ir = g.inertia[i] + mass * ri * ri;
+            RollingConstants::new(c, ri, ir)
+        })
+    }
+}
+
 impl RollingConstants {
     /// The constants of a contact with rolling radius `rr` and effective moment of inertia `ir`
     /// about the contact (kg m²), under `c`.
@@ -513,7 +563,7 @@ mod tests {
 
     #[test]
     fn rolling_constants_are_ai_et_al_stiffness_damping_and_limit_arm() {
-        // PHYSICS.md §1.1b: k_r = 2.25 K_n μ_r² R_r², C_r = 2 η_r sqrt(I_r k_r), limit arm μ_r R_r.
+        // docs/model.md §1.1b: k_r = 2.25 K_n μ_r² R_r², C_r = 2 η_r sqrt(I_r k_r), limit arm μ_r R_r.
         let c = ContactParameters {
             normal_stiffness: 4.0e4,
             tangential_stiffness: 1.0e4,

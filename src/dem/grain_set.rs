@@ -1,7 +1,7 @@
 //! Grains as a structure of arrays with stable ids.
 //!
 //! Each grain is a sphere of diameter d whose centre moves in the x–z plane and which spins about y
-//! (PHYSICS.md §1): mass m = ρs π d³/6, moment of inertia I = m d²/10, volume V = π d³/6, projected
+//! (docs/model.md §1): mass m = ρs π d³/6, moment of inertia I = m d²/10, volume V = π d³/6, projected
 //! area A = π d²/4. Indices may be reordered internally; `id` never changes.
 
 use crate::math::{sphere_area, sphere_volume, Real, Vector};

@@ -1,10 +1,10 @@
-//! Discrete Element Method for the grains (PHYSICS.md §1; paper eqs. 1–3, 7–9).
+//! Discrete Element Method for the grains (docs/model.md §1; paper eqs. 1–3, 7–9).
 //!
 //! Each step of [`DemWorld::step`] is a sequence of named stages:
 //!
 //! 1. [`DemWorld::update_neighbors`]: rebuild the Verlet list when a grain has moved > skin/2;
 //! 2. [`DemWorld::pair_forces`]: the contact law of [`contact_law`] for every listed pair (each
-//!    grain's row of partners j > i), with its rolling resistance (PHYSICS.md §1.1b) when μ_r > 0;
+//!    grain's row of partners j > i), with its rolling resistance (docs/model.md §1.1b) when μ_r > 0;
 //!    each pair's force and moments are stored beside it;
 //! 3. [`DemWorld::grain_stage`], per grain: the reactions of the pairs in which it is the partner, the
 //!    same law against walls (immovable, infinite radius), then fluid force, gravity and buoyancy and
@@ -24,11 +24,11 @@
 //! the reactions it receives and the two are added once the pass is over (the same terms in the
 //! same order as the two passes of several threads).
 //!
-//! The pair loop of stage 2 and the update of stage 3 are compiled again with the widest
-//! instructions the processor has (AVX-512: more registers, no spills; else AVX2: three-operand
-//! forms, fewer register copies), chosen at run time; they perform the same IEEE operations in the
-//! same order (Rust contracts no multiply–add on its own, and no FMA is enabled), so the bits do not
-//! depend on the processor's instruction set.
+//! The pair loop of stage 2 and the update of stage 3 are compiled again with AVX2 (three-operand
+//! forms, fewer register copies) and chosen at run time by [`crate::work::avx2`]; they perform the
+//! same IEEE operations in the same order (Rust contracts no multiply–add on its own, and AVX2 does
+//! not enable FMA), so the bits do not depend on the processor's instruction set. (An AVX-512 copy
+//! was dropped: no machine of this project has AVX-512, so it ran untested.)
 //!
 //! The tangential spring increment uses the same velocity that moves the grains, so it equals the
 //! relative tangential displacement of the step (Cundall & Strack 1979).
@@ -38,6 +38,9 @@ pub mod broad_phase;
 pub mod contact_law;
 pub mod generation;
 pub mod grain_set;
+mod grain_stage;
+mod integrator;
+mod pairs;
 pub mod wall;
 
 use crate::coupling::drag::{DragConstants, Medium};
@@ -49,6 +52,9 @@ use contact_law::{
     ContactKinematics, ContactLaw, ContactParameters, RollingConstants, SpringDashpot,
 };
 use grain_set::GrainSet;
+use grain_stage::*;
+use integrator::*;
+use pairs::*;
 use wall::WallSet;
 
 /// Errors of a DEM run.
@@ -132,8 +138,9 @@ pub struct DemParameters {
 /// The DEM façade: grains, walls, contact history, time.
 #[derive(Debug, Clone)]
 pub struct DemWorld {
-    /// The grains.
-    pub grains: GrainSet,
+    /// The grains: read through [`DemWorld::grains`], changed through [`DemWorld::grains_mut`],
+    /// which marks the per-grain constants computed from them stale.
+    grains: GrainSet,
     /// The walls.
     pub walls: WallSet,
     params: DemParameters,
@@ -160,7 +167,7 @@ pub struct DemWorld {
 /// Which instructions the pair stage may use; the bits are the same either way.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Instructions {
-    /// The widest the processor has (AVX-512 where present).
+    /// The widest the processor has of those the loops are compiled for (AVX2 where present).
     #[default]
     Widest,
     /// The build's baseline (for checking that the bits do not depend on the choice).
@@ -281,6 +288,28 @@ impl DemWorld {
             self.neighbors.invalidate();
             self.wall_drift = 0.0;
         }
+    }
+
+    /// The grains.
+    pub fn grains(&self) -> &GrainSet {
+        &self.grains
+    }
+
+    /// The grains, to change by hand (a mass, a radius, a velocity, a grain added): the neighbour
+    /// list and each grain's integration constants are rebuilt before the next step, so that no
+    /// step uses constants of the grains as they were. Bit-neutral: a rebuild changes no result.
+    pub fn grains_mut(&mut self) -> &mut GrainSet {
+        self.invalidate_neighbors();
+        &mut self.grains
+    }
+
+    /// The fluid impulses and the vertical contact impulses accumulated on each grain since the
+    /// last take, each reset to zero (what a coupling interval hands to the fluid).
+    pub fn take_impulses(&mut self) -> (Vec<Vector>, Vec<Real>) {
+        (
+            self.grains.take_fluid_impulse(),
+            self.grains.take_contact_impulse(),
+        )
     }
 
     /// Call after changing walls or grains by hand: the neighbour list (and each grain's integration
@@ -636,978 +665,70 @@ fn run_jobs(workers: &dyn work::Workers, mut list: Vec<work::Job<'_>>) {
     }
 }
 
-/// The contact law's constants for one step (grain pairs and walls differ in μ only).
-struct Law {
-    kn: Real,
-    ks: Real,
-    mu: Real,
-    cn: Real,
-    cs: Real,
-    rolling: bool,
-    dt: Real,
-}
-
-impl Law {
-    fn new(c: &ContactParameters, mu: Real, dt: Real) -> Self {
-        Self {
-            kn: c.normal_stiffness,
-            ks: c.tangential_stiffness,
-            mu,
-            cn: c.normal_damping_factor(),
-            cs: c.tangential_damping_factor(),
-            rolling: c.rolling_friction > 0.0,
-            dt,
-        }
-    }
-
-    /// The law's sub-models for a pair of effective mass m_eff, given `sm` = sqrt(m_eff)
-    /// (η = 2ζ sqrt(K) · sqrt(m_eff)).
-    #[inline(always)]
-    fn law(&self, sm: Real) -> ContactLaw {
-        ContactLaw {
-            normal: SpringDashpot {
-                stiffness: self.kn,
-                damping: self.cn * sm,
-            },
-            tangential: SpringDashpot {
-                stiffness: self.ks,
-                damping: self.cs * sm,
-            },
-            friction: self.mu,
-        }
-    }
-}
-
-/// What the law gives for one listed pair.
-enum PairContact {
-    /// Apart; `opened`: the pair was touching until this step.
-    Apart { opened: bool },
-    /// Touching, but the no-tension joint is open: no force.
-    Open,
-    /// The force on i, the tangential force magnitude and the rolling moment on i (when the
-    /// rolling law applies).
-    Force {
-        f: Vector,
-        ftan: Real,
-        moment: Option<Real>,
-    },
-}
-
-/// One pair's history, updated in place.
-struct PairHistory<'a> {
-    shear: &'a mut Real,
-    roll: &'a mut Real,
-    touching: &'a mut bool,
-}
-
-/// One grain's kinematics for the pair stage's law: velocity, spin, radius (its position enters
-/// through the pair's [`PairGeometry`]).
-#[derive(Debug, Clone, Copy, Default)]
-struct PairGrain {
-    v: Vector,
-    w: Real,
-    r: Real,
-}
-
-/// A listed pair's geometry: overlap `δ = r_i + r_j − |d|` and unit normal `n = d/|d|` (from i
-/// towards j, `d = x_j − x_i`), or apart (`|d|² ≥ (r_i + r_j)²`).
-#[derive(Debug, Clone, Copy)]
-struct PairGeometry {
-    /// Overlap δ (m); −∞ when apart.
-    overlap: Real,
-    normal: Vector,
-}
-
-impl PairGeometry {
-    #[inline(always)]
-    fn is_apart(&self) -> bool {
-        self.overlap == Real::NEG_INFINITY
-    }
-}
-
-/// A listed pair's geometry up to its square root, the first of the two stages that give its
-/// [`PairGeometry`] (the second is the normal's division): its grains `i` and `j`, `d = x_j − x_i`,
-/// `|d|` and the overlap (−∞ when apart). The root and the division are taken whether or not the
-/// grains touch (no branch to mispredict ahead of them).
-#[derive(Debug, Clone, Copy)]
-struct RootStage {
-    d: Vector,
-    dist: Real,
-    overlap: Real,
-    i: usize,
-    j: usize,
-}
-
-impl RootStage {
-    /// Stands for the pairs after a job's last (never evaluated).
-    const NONE: Self = Self {
-        d: Vector::new(0.0, 0.0),
-        dist: 1.0,
-        overlap: Real::NEG_INFINITY,
-        i: 0,
-        j: 0,
-    };
-
-    /// Listed pair `l`'s first stage.
-    #[inline(always)]
-    fn listed(g: &Kinematics<'_>, owner: &[u32], partner: &[u32], l: usize) -> Self {
-        let i = owner[l] as usize;
-        let j = partner[l] as usize;
-        let d = g.pos[j] - g.pos[i];
-        let sum = g.rad[i] + g.rad[j];
-        let dist2 = d.norm_squared();
-        let dist = dist2.sqrt();
-        let overlap = if dist2 >= sum * sum {
-            Real::NEG_INFINITY
-        } else {
-            sum - dist
-        };
-        Self {
-            d,
-            dist,
-            overlap,
-            i,
-            j,
-        }
-    }
-
-    /// The second stage: the normal's division.
-    #[inline(always)]
-    fn geometry(&self) -> PairGeometry {
-        PairGeometry {
-            overlap: self.overlap,
-            normal: div_by(self.d, self.dist),
-        }
-    }
-}
-
-/// A grain's sums in the one-thread pair stage: the reactions it has received so far (`f`, `t`)
-/// and its own row's forces (`row_f`, `row_t`), kept apart so that they are added in the order of
-/// the two-pass path, `reactions + row`, once the pass is over.
-///
-/// The two forces first, so that neither of them straddles a cache line (48-byte elements).
-#[derive(Debug, Clone, Copy, Default)]
-#[repr(C)]
-struct ReactionSum {
-    f: Vector,
-    row_f: Vector,
-    t: Real,
-    row_t: Real,
-}
-
-/// The grains' kinematics, read by every job.
-struct Kinematics<'a> {
-    pos: &'a [Vector],
-    vel: &'a [Vector],
-    omg: &'a [Real],
-    rad: &'a [Real],
-}
-
-impl Kinematics<'_> {
-    /// Grain `j`'s kinematics, without a bounds check.
-    ///
-    /// # Safety
-    /// `j` is below the common length of the four arrays.
-    #[inline(always)]
-    unsafe fn at_unchecked(&self, j: usize) -> PairGrain {
-        // SAFETY: the caller's promise; the four arrays have one length.
-        unsafe {
-            PairGrain {
-                v: *self.vel.get_unchecked(j),
-                w: *self.omg.get_unchecked(j),
-                r: *self.rad.get_unchecked(j),
-            }
-        }
-    }
-}
-
-/// The neighbour list's rows and per-pair constants, read by every job.
-struct Rows<'a> {
-    partner: &'a [u32],
-    owner: &'a [u32],
-    sqrt_meff: &'a [Real],
-    /// Each pair's rolling constants (empty without rolling resistance).
-    rolling: &'a [Option<RollingConstants>],
-}
-
-/// What one job of the row pass writes: its grains' row sums and its pairs' state and forces.
-struct RowOut<'a> {
-    first: usize,
-    first_pair: usize,
-    /// One thread only: the reactions received by every grain (zero on entry).
-    reaction_sum: &'a mut [ReactionSum],
-    force: &'a mut [Vector],
-    torque: &'a mut [Real],
-    shear: &'a mut [Real],
-    roll: &'a mut [Real],
-    touching: &'a mut [bool],
-    pair_force: &'a mut [Vector],
-    pair_torque: &'a mut [Real],
-    pair_rolling: &'a mut [Real],
-}
-
-impl Law {
-    /// The row pass over the grains `first..first + rows_here` (pairs from `k0` on), handing each
-    /// pair's result and each row's sum to `sink`; returns the number of pairs that carried a force.
-    ///
-    /// The job's pair arrays are cut to its pair count first, so that the pair loop indexes them
-    /// without checks; a pair's grains are checked once, where its positions are read.
-    #[allow(clippy::too_many_arguments)]
-    #[inline(always)]
-    fn rows_into<const ROLLING: bool, const SCATTER: bool>(
-        &self,
-        g: &Kinematics<'_>,
-        rows: &Rows<'_>,
-        first: usize,
-        rows_here: usize,
-        k0: usize,
-        hist: (&mut [Real], &mut [Real], &mut [bool]),
-        sink: &mut Sink<'_, SCATTER>,
-    ) -> usize {
-        let (shear, roll, touching) = hist;
-        // The four kinematics arrays cut to one length, so that a partner index is checked once.
-        let len = g.pos.len();
-        let g = &Kinematics {
-            pos: &g.pos[..len],
-            vel: &g.vel[..len],
-            omg: &g.omg[..len],
-            rad: &g.rad[..len],
-        };
-        // On one thread, the partners' reaction sums cut to the same length, so that the partner's
-        // index checked for its kinematics also serves its reaction.
-        if SCATTER {
-            let sums = std::mem::take(&mut sink.reaction_sum);
-            sink.reaction_sum = &mut sums[..len];
-        }
-        // This job's pair arrays cut to one length, so that a pair's index is checked once.
-        let span = shear.len();
-        let partner_all = &rows.partner[k0..k0 + span];
-        let meff_all = &rows.sqrt_meff[k0..k0 + span];
-        let touching = &mut touching[..span];
-        let (roll, rolling_all): (&mut [Real], &[Option<RollingConstants>]) = if ROLLING {
-            (&mut roll[..span], &rows.rolling[k0..k0 + span])
-        } else {
-            (&mut [], &[])
-        };
-        let owner_all = &rows.owner[k0..k0 + span];
-        let mut active = 0usize;
-        // The job's pairs in one run, `l` in 0..span, each adding its force to its row grain's
-        // sum. Before pair l's law come pair l+1's division (`root.geometry()`) and pair l+2's
-        // square root (`stage(l + 2)`), so that the two slowest operations of a pair, one waiting
-        // on the other, run beside the laws of the pairs before it.
-        sink.start_rows(rows_here);
-        let stage = |l: usize| {
-            if l < span {
-                RootStage::listed(g, owner_all, partner_all, l)
-            } else {
-                RootStage::NONE
-            }
-        };
-        let first_root = stage(0);
-        let (mut geo, mut i, mut j) = (first_root.geometry(), first_root.i, first_root.j);
-        let mut root = stage(1);
-        for l in 0..span {
-            let root_after = stage(l + 2);
-            let (next, i_next, j_next) = (root.geometry(), root.i, root.j);
-            root = root_after;
-            let o = i.wrapping_sub(first);
-            // SAFETY: `i` and `j` indexed the positions (of the same length as the other
-            // kinematics and, on one thread, the reaction sums) in `RootStage::listed`, which
-            // panics on an index out of range, or are `RootStage::NONE`'s 0, which is never used
-            // for a pair (it stands for the pairs after the last).
-            let (gi, gj) = unsafe { (g.at_unchecked(i), g.at_unchecked(j)) };
-            let mut unused = 0.0;
-            let h = PairHistory {
-                shear: &mut shear[l],
-                roll: if ROLLING { &mut roll[l] } else { &mut unused },
-                touching: &mut touching[l],
-            };
-            let rolling = if ROLLING { rolling_all[l] } else { None };
-            match self.pair::<ROLLING>(gi, gj, geo, meff_all[l], rolling, h) {
-                PairContact::Apart { opened: false } => {}
-                PairContact::Apart { opened: true } | PairContact::Open => sink.clear::<ROLLING>(l),
-                PairContact::Force { f, ftan, moment } => {
-                    // SAFETY: as for `gi` and `gj` above.
-                    unsafe {
-                        sink.add_row(i, o, f, gi.r * ftan, moment);
-                        sink.pair::<ROLLING>(l, j, f, gj.r * ftan, moment);
-                    }
-                    active += 1;
-                }
-            }
-            geo = next;
-            i = i_next;
-            j = j_next;
-        }
-        sink.finish_rows(rows_here);
-        active
-    }
-
-    /// [`Law::rows`] compiled for the widest instruction set this processor has (`wide`; else the
-    /// build's baseline): with AVX-512 the pair loop keeps its sums and constants in the 32 vector
-    /// registers instead of the stack; with AVX2 its three-operand forms save register copies. The
-    /// arithmetic is the same IEEE operations in the same order (Rust never fuses a multiply and an
-    /// add on its own, and FMA is not enabled), so the bits do not depend on the path.
-    fn rows_here<const ROLLING: bool, const SCATTER: bool>(
-        &self,
-        g: &Kinematics<'_>,
-        rows: &Rows<'_>,
-        out: RowOut<'_>,
-        wide: bool,
-    ) -> usize {
-        #[cfg(target_arch = "x86_64")]
-        if wide
-            && std::arch::is_x86_feature_detected!("avx512f")
-            && std::arch::is_x86_feature_detected!("avx512vl")
-        {
-            // SAFETY: the processor has the features the function is compiled for (checked above).
-            return unsafe { self.rows_avx512::<ROLLING, SCATTER>(g, rows, out) };
-        }
-        #[cfg(target_arch = "x86_64")]
-        if wide && std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the processor has the features the function is compiled for (checked above).
-            return unsafe { self.rows_avx2::<ROLLING, SCATTER>(g, rows, out) };
-        }
-        self.rows::<ROLLING, SCATTER>(g, rows, out)
-    }
-
-    /// [`Law::rows`] with AVX2 enabled (three-operand VEX forms: fewer register copies).
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    fn rows_avx2<const ROLLING: bool, const SCATTER: bool>(
-        &self,
-        g: &Kinematics<'_>,
-        rows: &Rows<'_>,
-        out: RowOut<'_>,
-    ) -> usize {
-        self.rows::<ROLLING, SCATTER>(g, rows, out)
-    }
-
-    /// [`Law::rows`] with AVX-512 (F and VL) enabled.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f,avx512vl")]
-    fn rows_avx512<const ROLLING: bool, const SCATTER: bool>(
-        &self,
-        g: &Kinematics<'_>,
-        rows: &Rows<'_>,
-        out: RowOut<'_>,
-    ) -> usize {
-        self.rows::<ROLLING, SCATTER>(g, rows, out)
-    }
-
-    /// The row pass for the grains of `out`; returns the number of pairs that carried a force.
-    /// `SCATTER`: all grains on one thread, each pair's reaction added to its partner's reaction
-    /// sum at once (`−f` in pair order) and the row's own sum kept beside it, the two added at the
-    /// end, reactions first: the terms and order of the two passes);
-    /// otherwise one job of the two-pass path, each pair's force stored for the reaction jobs.
-    #[inline(always)]
-    fn rows<const ROLLING: bool, const SCATTER: bool>(
-        &self,
-        g: &Kinematics<'_>,
-        rows: &Rows<'_>,
-        out: RowOut<'_>,
-    ) -> usize {
-        let n = out.force.len();
-        let mut sink = Sink::<SCATTER> {
-            reaction_sum: out.reaction_sum,
-            force: out.force,
-            torque: out.torque,
-            stored: Stored {
-                force: out.pair_force,
-                torque: out.pair_torque,
-                rolling: out.pair_rolling,
-            },
-        };
-        let hist = (out.shear, out.roll, out.touching);
-        self.rows_into::<ROLLING, SCATTER>(g, rows, out.first, n, out.first_pair, hist, &mut sink)
-    }
-
-    /// The law for the listed pair of row grain `gi` and partner `gj` (`sm` = sqrt(m_eff), `rolling`
-    /// = its rolling constants, `None` when a rotation is locked), updating the pair's history.
-    #[inline(always)]
-    fn pair<const ROLLING: bool>(
-        &self,
-        gi: PairGrain,
-        gj: PairGrain,
-        geo: PairGeometry,
-        sm: Real,
-        rolling: Option<RollingConstants>,
-        h: PairHistory<'_>,
-    ) -> PairContact {
-        let rj = gj.r;
-        if geo.is_apart() {
-            // Apart: the history is reset once, when the pair opens.
-            let opened = *h.touching;
-            if opened {
-                *h.shear = 0.0;
-                *h.touching = false;
-                if ROLLING {
-                    *h.roll = 0.0;
-                }
-            }
-            return PairContact::Apart { opened };
-        }
-        let nrm = geo.normal;
-        let tan = perp(nrm);
-        let v = (gi.v - gj.v) + (gi.w * gi.r + gj.w * rj) * tan;
-        let kin = ContactKinematics {
-            overlap: geo.overlap,
-            normal_speed: v.dot(&nrm),
-            tangential_speed: v.dot(&tan),
-        };
-        let first = !*h.touching;
-        *h.touching = true;
-        match self.law(sm).evaluate(kin, h.shear, self.dt, first) {
-            Some((fnrm, ftan)) => {
-                let f = -fnrm * nrm - ftan * tan;
-                let moment = match rolling {
-                    Some(k) if ROLLING => Some(contact_law::rolling_moment(
-                        k.at(gi.w - gj.w),
-                        h.roll,
-                        fnrm,
-                        self.dt,
-                    )),
-                    _ => None,
-                };
-                PairContact::Force { f, ftan, moment }
-            }
-            None => {
-                if ROLLING {
-                    *h.roll = 0.0;
-                }
-                PairContact::Open
-            }
-        }
-    }
-}
-
-/// Each pair's stored force and moments, for the reactions pass.
-struct Stored<'a> {
-    force: &'a mut [Vector],
-    torque: &'a mut [Real],
-    rolling: &'a mut [Real],
-}
-
-impl Stored<'_> {
-    #[inline(always)]
-    fn clear<const ROLLING: bool>(&mut self, l: usize) {
-        self.force[l] = Vector::zeros();
-        self.torque[l] = 0.0;
-        if ROLLING {
-            self.rolling[l] = 0.0;
-        }
-    }
-}
-
-/// Where the row pass puts each pair's result and each row's sum: with `SCATTER`, each reaction is
-/// added to the partner's reaction sum at once and each force to its row grain's row sum, the two
-/// added once the pass is over (the one-thread path; a pair that stops carrying force clears its
-/// stored force, if there are stored forces, so that the two-pass path finds it zero); otherwise
-/// each pair's force is stored beside it and the row sum goes to the job's grain.
-struct Sink<'a, const SCATTER: bool> {
-    reaction_sum: &'a mut [ReactionSum],
-    force: &'a mut [Vector],
-    torque: &'a mut [Real],
-    stored: Stored<'a>,
-}
-
-impl<const SCATTER: bool> Sink<'_, SCATTER> {
-    /// Pair `l` carries no force (it opened, or its joint is open).
-    #[inline(always)]
-    fn clear<const ROLLING: bool>(&mut self, l: usize) {
-        // Empty on one thread until the reaction jobs have been used.
-        if !(SCATTER && self.stored.force.is_empty()) {
-            self.stored.clear::<ROLLING>(l);
-        }
-    }
-
-    /// Pair `l` with partner `j` carries the force `f` on its first grain, the tangential moment
-    /// `tj` on the partner and the rolling moment `moment` on its first grain.
-    ///
-    /// # Safety
-    /// With `SCATTER`, `j` is below the length of the reaction sums.
-    #[inline(always)]
-    unsafe fn pair<const ROLLING: bool>(
-        &mut self,
-        l: usize,
-        j: usize,
-        f: Vector,
-        tj: Real,
-        moment: Option<Real>,
-    ) {
-        if SCATTER {
-            // SAFETY: the caller's promise.
-            let s = unsafe { self.reaction_sum.get_unchecked_mut(j) };
-            s.f -= f;
-            s.t -= tj;
-            if let Some(m) = moment {
-                s.t -= m;
-            }
-        } else {
-            self.stored.force[l] = f;
-            self.stored.torque[l] = tj;
-            if ROLLING {
-                self.stored.rolling[l] = moment.unwrap_or(0.0);
-            }
-        }
-    }
-
-    /// Without `SCATTER`, the job's `n` row slots set to zero (with it, the row sums are kept
-    /// beside the reactions, and left zero by the last step).
-    #[inline(always)]
-    fn start_rows(&mut self, n: usize) {
-        if !SCATTER {
-            self.force[..n].fill(Vector::zeros());
-            self.torque[..n].fill(0.0);
-        }
-    }
-
-    /// Pair of row grain `i` (the job's `o`-th) adds `f` to the row's force and `−ri_ftan`, then
-    /// the rolling `moment`, to its torque.
-    ///
-    /// # Safety
-    /// With `SCATTER`, `i` is below the length of the reaction sums.
-    #[inline(always)]
-    unsafe fn add_row(
-        &mut self,
-        i: usize,
-        o: usize,
-        f: Vector,
-        ri_ftan: Real,
-        moment: Option<Real>,
-    ) {
-        let (sf, st) = if SCATTER {
-            // SAFETY: the caller's promise.
-            let s = unsafe { self.reaction_sum.get_unchecked_mut(i) };
-            (&mut s.row_f, &mut s.row_t)
-        } else {
-            (&mut self.force[o], &mut self.torque[o])
-        };
-        *sf += f;
-        *st -= ri_ftan;
-        if let Some(m) = moment {
-            *st += m;
-        }
-    }
-
-    /// With `SCATTER`, each of the `n` rows' reactions added to its row sum (both cleared for the
-    /// next step).
-    #[inline(always)]
-    fn finish_rows(&mut self, n: usize) {
-        if SCATTER {
-            for ((s, f), t) in self.reaction_sum[..n]
-                .iter_mut()
-                .zip(self.force[..n].iter_mut())
-                .zip(self.torque[..n].iter_mut())
-            {
-                let s = std::mem::take(s);
-                *f = s.f + s.row_f;
-                *t = s.t + s.row_t;
-            }
-        }
-    }
-}
-
-/// What one job of the grain stage writes: its grains' forces and motion.
-struct GrainChunk<'a> {
-    first: usize,
-    force: &'a mut [Vector],
-    torque: &'a mut [Real],
-    position: &'a mut [Vector],
-    velocity: &'a mut [Vector],
-    omega: &'a mut [Real],
-    fluid_impulse: &'a mut [Vector],
-    contact_impulse_z: &'a mut [Real],
-}
-
-/// The wall candidates of one chunk's grains with their history.
-struct WallCandidates<'a> {
-    grain: &'a [u32],
-    wall: &'a [u32],
-    shear: &'a mut [Real],
-    roll: &'a mut [Real],
-    touching: &'a mut [bool],
-}
-
-/// The pairs' stored forces and the index of the pairs by partner.
-struct Reactions<'a> {
-    col_start: &'a [u32],
-    col_pair: &'a [u32],
-    pair_force: &'a [Vector],
-    pair_torque: &'a [Real],
-    pair_rolling: &'a [Real],
-    rolling: bool,
-}
-
-impl Reactions<'_> {
-    /// Adds to each grain of `chunk` (which holds its row sums) the reactions of the pairs in which
-    /// it is the partner, summed in pair order before the row sum.
-    fn add(&self, chunk: &mut GrainChunk<'_>) {
-        for (o, (f, t)) in chunk
-            .force
-            .iter_mut()
-            .zip(chunk.torque.iter_mut())
-            .enumerate()
-        {
-            let j = chunk.first + o;
-            let (a, b) = (self.col_start[j] as usize, self.col_start[j + 1] as usize);
-            let (mut fj, mut tj) = (Vector::zeros(), 0.0);
-            for &k in &self.col_pair[a..b] {
-                let k = k as usize;
-                fj -= self.pair_force[k];
-                tj -= self.pair_torque[k];
-                if self.rolling {
-                    tj -= self.pair_rolling[k];
-                }
-            }
-            *f += fj;
-            *t += tj;
-        }
-    }
-}
-
-impl Law {
-    /// The wall contacts of one chunk's grains, added to their force and torque; returns the number
-    /// that carried a force.
-    fn candidates(
-        &self,
-        g: &GrainConstants<'_>,
-        walls: &WallSet,
-        chunk: &mut GrainChunk<'_>,
-        cand: WallCandidates<'_>,
-    ) -> usize {
-        let WallCandidates {
-            grain,
-            wall: wall_index,
-            shear,
-            roll,
-            touching,
-        } = cand;
-        // Every array cut to its loop's length (the candidates' m, the chunk's n grains), so that
-        // each index is checked once.
-        let m = grain.len();
-        let (wall_index, shear, roll, touching) = (
-            &wall_index[..m],
-            &mut shear[..m],
-            &mut roll[..m],
-            &mut touching[..m],
-        );
-        let n = chunk.position.len();
-        let span = chunk.first..chunk.first + n;
-        let (radius, step) = (&g.radius[span.clone()], &g.wall[span]);
-        let (position, velocity, omega) = (
-            &chunk.position[..n],
-            &chunk.velocity[..n],
-            &chunk.omega[..n],
-        );
-        let (force, torque) = (&mut chunk.force[..n], &mut chunk.torque[..n]);
-        let mut active = 0;
-        for l in 0..m {
-            let o = grain[l] as usize - chunk.first;
-            let Some(wall) = walls.get(wall_index[l] as usize) else {
-                shear[l] = 0.0;
-                roll[l] = 0.0;
-                touching[l] = false;
-                continue;
-            };
-            let (dist, nrm) = wall.distance_and_normal(position[o]);
-            let ri = radius[o];
-            if dist >= ri {
-                shear[l] = 0.0;
-                roll[l] = 0.0;
-                touching[l] = false;
-                continue;
-            }
-            let tan = perp(nrm);
-            let v = velocity[o] - wall.velocity + omega[o] * ri * tan;
-            let kin = ContactKinematics {
-                overlap: ri - dist,
-                normal_speed: v.dot(&nrm),
-                tangential_speed: v.dot(&tan),
-            };
-            let sm = step[o].sqrt_mass;
-            if let Some((fnrm, ftan)) =
-                self.law(sm)
-                    .evaluate(kin, &mut shear[l], self.dt, !touching[l])
-            {
-                force[o] += -fnrm * nrm - ftan * tan;
-                torque[o] -= ri * ftan;
-                if let (true, Some(k)) = (self.rolling, step[o].wall_rolling) {
-                    let r = k.at(omega[o]);
-                    torque[o] += contact_law::rolling_moment(r, &mut roll[l], fnrm, self.dt);
-                }
-                active += 1;
-            } else {
-                roll[l] = 0.0;
-            }
-            touching[l] = true;
-        }
-        active
-    }
-}
-
-/// One step's integration constants.
-struct Integrator<'a> {
-    dt: Real,
-    gz: Real,
-    medium: &'a Medium,
-    fluid: FluidInput<'a>,
-    step: u64,
-    time: Real,
-    /// Whether the update may use the widest instructions (the bits are the same either way).
-    wide: bool,
-}
-
-/// Grain properties the grain stage reads.
-struct GrainConstants<'a> {
-    id: &'a [u32],
-    radius: &'a [Real],
-    inertia: &'a [Real],
-    volume: &'a [Real],
-    external_torque: &'a [Real],
-    step: &'a [StepConstants],
-    wet: &'a [WetConstants],
-    wall: &'a [WallConstants],
-}
-
-/// The factors of one grain's update that depend only on its mass and size, Δt and the medium,
-/// computed once instead of at every step (each is the same expression, so the same bits, as in the
-/// update). Divisions and square roots are the slowest arithmetic of the step (one divider serves
-/// both): three of a submerged grain's four divisions are here, and the square root of its mass
-/// that each of its wall contacts needs.
-///
-/// Kept in three arrays by who reads them, so that a grain above the water or without a wall
-/// contact does not pull the others' cache lines through the grain stage: [`StepConstants`] (every
-/// grain), [`WetConstants`] (a submerged grain) and [`WallConstants`] (a wall contact).
-#[derive(Debug, Clone, Default)]
-struct StepConstantArrays {
-    step: Vec<StepConstants>,
-    wet: Vec<WetConstants>,
-    wall: Vec<WallConstants>,
-}
-
-/// The factors every grain's update reads.
-#[derive(Debug, Clone, Copy)]
-struct StepConstants {
-    /// Weight `m g_z` (N).
-    weight: Real,
-    /// `Δt/m` above the water.
-    dt_over_mass: Real,
-}
-
-/// The factors a submerged grain's update reads.
-#[derive(Debug, Clone, Copy)]
-struct WetConstants {
-    /// `Δt/(m + m')` in the water.
-    wet_dt_over_mass: Real,
-    /// `m'/(m + m')` in the water (the added-mass share of the force).
-    added_share: Real,
-    /// The drag's constant factors.
-    drag: DragConstants,
-}
-
-/// The factors a grain's wall contacts read.
-#[derive(Debug, Clone, Copy)]
-struct WallConstants {
-    /// `sqrt(m)`, the wall contacts' sqrt(m_eff) (a wall's mass is infinite).
-    sqrt_mass: Real,
-    /// The rolling constants of its wall contacts (R_r = r, I_r = I + m r²: a wall neither moves nor
-    /// turns); `None` when its rotation is locked.
-    wall_rolling: Option<RollingConstants>,
-}
-
-impl StepConstantArrays {
-    /// The factors of every grain of `g`.
-    fn new(medium: &Medium, c: &ContactParameters, dt: Real, gz: Real, g: &GrainSet) -> Self {
-        let mut a = Self::default();
-        for i in 0..g.len() {
-            let (step, wet, wall) = Self::grain(medium, c, dt, gz, g, i);
-            a.step.push(step);
-            a.wet.push(wet);
-            a.wall.push(wall);
-        }
-        a
-    }
-
-    /// Grain `i`'s factors: for every grain, in the water, and for its wall contacts.
-    fn grain(
-        medium: &Medium,
-        c: &ContactParameters,
-        dt: Real,
-        gz: Real,
-        g: &GrainSet,
-        i: usize,
-    ) -> (StepConstants, WetConstants, WallConstants) {
-        let mass = g.mass[i];
-        let ri = g.radius[i];
-        let wall_rolling = g.inertia[i].is_finite().then(|| {
-            let ir = g.inertia[i] + mass * ri * ri;
-            RollingConstants::new(c, ri, ir)
-        });
-        let (wet_mass, added, drag) = match medium {
-            Medium::Water(w) => {
-                let added = w.added_mass_coefficient * w.density * g.volume[i];
-                let drag = DragConstants::new(w, 2.0 * g.radius[i], g.area[i]);
-                (mass + added, added, drag)
-            }
-            Medium::Dry => (
-                mass,
-                0.0,
-                DragConstants {
-                    half_area_density: 0.0,
-                    stokes: 0.0,
-                },
-            ),
-        };
-        (
-            StepConstants {
-                weight: mass * gz,
-                dt_over_mass: dt / mass,
-            },
-            WetConstants {
-                wet_dt_over_mass: dt / wet_mass,
-                added_share: added / wet_mass,
-                drag,
-            },
-            WallConstants {
-                sqrt_mass: mass.sqrt(),
-                wall_rolling,
-            },
-        )
-    }
-}
-
-impl Integrator<'_> {
-    /// Symplectic Euler for the grains of `out`, stopping at the first that fails a check;
-    /// compiled for AVX2 where the processor has it (the same operations, so the same bits).
-    fn grains(&self, g: &GrainConstants<'_>, out: GrainChunk<'_>) -> Result<(), DemError> {
-        #[cfg(target_arch = "x86_64")]
-        if self.wide && std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the processor has the features the function is compiled for (checked above).
-            return unsafe { self.grains_avx2(g, out) };
-        }
-        self.update(g, out)
-    }
-
-    /// [`Integrator::update`] with AVX2 enabled.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    fn grains_avx2(&self, g: &GrainConstants<'_>, out: GrainChunk<'_>) -> Result<(), DemError> {
-        self.update(g, out)
-    }
-
-    /// Symplectic Euler for the grains of `out`, stopping at the first that fails a check.
-    #[inline(always)]
-    fn update(&self, g: &GrainConstants<'_>, out: GrainChunk<'_>) -> Result<(), DemError> {
-        let (dt, gz, step, time) = (self.dt, self.gz, self.step, self.time);
-        // Every array cut to this chunk's n grains, so that the loop indexes them without checks.
-        let n = out.position.len();
-        let span = out.first..out.first + n;
-        let (id, radius, inertia0) = (
-            &g.id[span.clone()],
-            &g.radius[span.clone()],
-            &g.inertia[span.clone()],
-        );
-        let (volume, external_torque, constants, wet) = (
-            &g.volume[span.clone()],
-            &g.external_torque[span.clone()],
-            &g.step[span.clone()],
-            &g.wet[span.clone()],
-        );
-        let samples = match self.fluid {
-            FluidInput::Still => None,
-            FluidInput::Samples(s) => Some((&s.velocity[span.clone()], &s.density[span])),
-        };
-        let (force, torque) = (&out.force[..n], &out.torque[..n]);
-        let (position, velocity, omega) = (
-            &mut out.position[..n],
-            &mut out.velocity[..n],
-            &mut out.omega[..n],
-        );
-        let (fluid_impulse, contact_impulse_z) =
-            (&mut out.fluid_impulse[..n], &mut out.contact_impulse_z[..n]);
-        for o in 0..n {
-            let k = &constants[o];
-            let mut f = force[o];
-            contact_impulse_z[o] += f.y * dt;
-            let mut dt_over_mass = k.dt_over_mass;
-            let mut inertia = inertia0[o];
-            f.y += k.weight;
-            if let Medium::Water(w) = self.medium {
-                if position[o].y <= w.surface {
-                    let (uf, rho) = match samples {
-                        None => (Vector::zeros(), w.density),
-                        Some((u, d)) => (u[o], d[o]),
-                    };
-                    let rel = velocity[o] - uf;
-                    let kw = &wet[o];
-                    let drag = kw.drag.force(w, 2.0 * radius[o], rel);
-                    f += drag;
-                    let rho_b = if w.mixture_buoyancy { rho } else { w.density };
-                    f.y -= rho_b * volume[o] * gz;
-                    dt_over_mass = kw.wet_dt_over_mass;
-                    inertia *= 1.0 + w.added_inertia_coefficient;
-                    // Fluid impulse of the step: drag plus the added-mass force −m' a, a = f/(m + m').
-                    fluid_impulse[o] += (drag - f * kw.added_share) * dt;
-                }
-            }
-            let v = velocity[o] + f * dt_over_mass;
-            let om = omega[o] + (torque[o] + external_torque[o]) * dt / inertia;
-            let dx = v * dt;
-            let moved2 = dx.norm_squared();
-            let r = radius[o];
-            if moved2 >= r * r || moved2.is_nan() {
-                let id = id[o];
-                if !moved2.is_finite() {
-                    return Err(DemError::NonFinite {
-                        step,
-                        time,
-                        id,
-                        what: "velocity",
-                    });
-                }
-                return Err(DemError::Tunnelling {
-                    step,
-                    time,
-                    id,
-                    distance: moved2.sqrt(),
-                    radius: r,
-                });
-            }
-            if !om.is_finite() {
-                return Err(DemError::NonFinite {
-                    step,
-                    time,
-                    id: id[o],
-                    what: "angular velocity",
-                });
-            }
-            velocity[o] = v;
-            omega[o] = om;
-            position[o] += dx;
-        }
-        Ok(())
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::{bench_bed, Instructions};
     use crate::coupling::FluidInput;
+    use std::cell::Cell;
 
-    /// The digest of the benchmark bed after `steps` steps with the given instructions, with or
-    /// without rolling resistance.
-    fn bed_digest(instructions: Instructions, rolling: bool, steps: u64) -> u64 {
-        let mut w = bench_bed::hex_bed(30, 12, 7).expect("bed");
+    /// Which copy of the pair loop ran.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+    pub(super) enum Path {
+        Avx2,
+        Baseline,
+    }
+
+    thread_local! {
+        /// Calls of the pair loop's AVX2 and baseline copies on this thread.
+        static RAN: Cell<(u64, u64)> = const { Cell::new((0, 0)) };
+    }
+
+    /// Counts a call of the pair loop's copy `p` (unit-test builds only).
+    pub(super) fn ran(p: Path) {
+        RAN.with(|r| {
+            let (a, b) = r.get();
+            r.set(if p == Path::Avx2 {
+                (a + 1, b)
+            } else {
+                (a, b + 1)
+            });
+        });
+    }
+
+    /// The calls of each copy while `f` runs (on this thread: serial workers).
+    fn calls(f: impl FnOnce()) -> (u64, u64) {
+        RAN.with(|r| r.set((0, 0)));
+        f();
+        RAN.with(|r| r.get())
+    }
+
+    /// The digest of the benchmark bed of `nx` × `ny` lattice cells after `steps` steps with the
+    /// given instructions, with or without rolling resistance, on `threads` (1: the one-thread path
+    /// of the pair stage; more: its chunked two-pass path, the jobs run one after the other here).
+    fn bed_digest_of(
+        (nx, ny): (usize, usize),
+        instructions: Instructions,
+        rolling: bool,
+        steps: u64,
+        threads: usize,
+    ) -> u64 {
+        let mut w = bench_bed::hex_bed(nx, ny, 7).expect("bed");
         if rolling {
             let mut p = *w.parameters();
             p.contact.rolling_friction = 0.3;
             p.contact.rolling_damping_ratio = 0.3;
             w = super::DemWorld::new(w.grains.clone(), w.walls.clone(), p).expect("bed");
         }
+        if threads > 1 {
+            w.set_workers(std::sync::Arc::new(SerialAsMany(threads)));
+        }
         w.set_instructions(instructions);
         w.steps(steps, FluidInput::Still).expect("steps");
         w.digest()
+    }
+
+    fn bed_digest(instructions: Instructions, rolling: bool, steps: u64) -> u64 {
+        bed_digest_of((30, 12), instructions, rolling, steps, 1)
     }
 
     /// Grains of the bench bed's law in a row far apart (no contacts, no walls); grains `out`
@@ -1667,6 +788,52 @@ mod tests {
             }
         }
         assert!(leaving(5, &[], 1).is_ok(), "no grain leaves");
+    }
+
+    #[test]
+    fn the_chunked_pair_stage_gives_the_one_thread_bits_on_either_instruction_set() {
+        // More than two chunks of grains, so that the two-pass path (each pair's force stored, the
+        // reactions summed by the partner's job) runs, against the one-thread path.
+        let size = (70, 40);
+        let one = bed_digest_of(size, Instructions::Baseline, true, 150, 1);
+        let w = bench_bed::hex_bed(size.0, size.1, 7).expect("bed");
+        assert!(
+            w.grains.len() > 2 * super::GRAIN_CHUNK,
+            "{} grains",
+            w.grains.len()
+        );
+        for instructions in [Instructions::Baseline, Instructions::Widest] {
+            assert_eq!(
+                bed_digest_of(size, instructions, true, 150, 2),
+                one,
+                "{instructions:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn the_widest_instructions_run_the_avx2_copy_exactly_where_the_processor_has_avx2() {
+        #[cfg(target_arch = "x86_64")]
+        let has = std::arch::is_x86_feature_detected!("avx2");
+        #[cfg(not(target_arch = "x86_64"))]
+        let has = false;
+        let (avx2, base) = calls(|| {
+            bed_digest(Instructions::Widest, false, 5);
+        });
+        assert!(avx2 + base > 0, "the pair loop never ran");
+        assert_eq!(
+            (avx2 > 0, base > 0),
+            (has, !has),
+            "widest: {avx2} AVX2, {base} baseline"
+        );
+        let (avx2, base) = calls(|| {
+            bed_digest(Instructions::Baseline, false, 5);
+        });
+        assert_eq!(
+            (avx2, base > 0),
+            (0, true),
+            "baseline: {avx2} AVX2, {base} baseline"
+        );
     }
 
     #[test]

@@ -1,6 +1,6 @@
 //! Walls: the tank floor and sides, the barge side walls and the barge bottom.
 //!
-//! A wall is an immovable partner of infinite radius for the contact law (PHYSICS.md §1.1): a grain of
+//! A wall is an immovable partner of infinite radius for the contact law (docs/model.md §1.1): a grain of
 //! radius r whose centre is at distance s from the wall overlaps it by δ = r − s, with the normal from
 //! the grain centre towards the nearest wall point. Half-planes (tank) hold a grain however deep it
 //! presses; segments (barge) are thin plates touched from either side or at their ends.

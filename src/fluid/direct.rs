@@ -288,8 +288,9 @@ impl CosineSolver {
     /// the same bits on either path.
     pub fn solve(&mut self, r: &[Real], x: &mut [Real]) {
         #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the processor has the feature the function is compiled for (checked above).
+        if crate::work::avx2(true) {
+            // SAFETY: `work::avx2` returned true: the processor has AVX2, which the function is
+            // compiled for.
             return unsafe { self.solve_avx2(r, x) };
         }
         self.solve_here::<LANES>(r, x)

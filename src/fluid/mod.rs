@@ -1,4 +1,4 @@
-//! The MAC-method fluid solver (PHYSICS.md §2; Harlow & Welch 1965; projection after Chorin 1968).
+//! The MAC-method fluid solver (docs/model.md §2; Harlow & Welch 1965; projection after Chorin 1968).
 //!
 //! Equations (Boussinesq, 2D, z up):
 //!
@@ -104,7 +104,7 @@ pub struct Boundaries {
 }
 
 impl Boundaries {
-    /// The barge-dump tank: no-slip floor and sides, free-slip rigid lid (PHYSICS.md §2.2).
+    /// The barge-dump tank: no-slip floor and sides, free-slip rigid lid (docs/model.md §2.2).
     pub fn tank() -> Self {
         Self {
             left: Wall::NoSlip,
@@ -648,8 +648,9 @@ impl FluidWorld {
     pub fn momentum(&mut self, dt: Real) {
         let van_leer = self.params.advection == Advection::VanLeer;
         #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the processor has the feature the functions are compiled for (checked above).
+        if crate::work::avx2(true) {
+            // SAFETY: `work::avx2` returned true: the processor has AVX2, which the functions are
+            // compiled for.
             unsafe {
                 if van_leer {
                     self.momentum_avx2::<true>(dt)

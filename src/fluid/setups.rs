@@ -1,4 +1,4 @@
-//! Verification set-ups of the fluid solver on its own (PHYSICS.md §2.2): the lid-driven cavity,
+//! Verification set-ups of the fluid solver on its own (docs/model.md §2.2): the lid-driven cavity,
 //! the lock exchange, and plane Poiseuille flow in a periodic channel.
 
 use super::grid::MacGrid;

@@ -167,7 +167,7 @@ pub fn run_dem_node_watched(
     let fill_s = filling.elapsed().as_secs_f64();
     dump.release();
     let mut dem = DemSide::new(dump, s.coupling.interval)?;
-    let n = dem.dump.world.grains.len();
+    let n = dem.dump.world.grains().len();
     let hello = Hello::of(Role::Dem, s, n as u32);
     let peer = link.handshake(&hello, stop)?;
     watch.handshake(&peer);

@@ -199,6 +199,11 @@ impl RecordingReader<std::io::BufReader<std::fs::File>> {
 
 impl<R: Read> RecordingReader<R> {
     /// Reads from `src`; `label` names it in messages.
+    /// The name the reader gives the recording in its errors (the file, as the user named it).
+    pub fn label(&self) -> &str {
+        &self.label
+    }
+
     pub fn new(src: R, label: &str) -> Self {
         let opts = LinearReaderOptions::default()
             .with_validate_chunk_crcs(true)

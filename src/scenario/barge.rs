@@ -1,4 +1,4 @@
-//! The barge-dump scenario (PHYSICS.md §4): a tank of width W filled to depth h, a barge of inner
+//! The barge-dump scenario (docs/model.md §4): a tank of width W filled to depth h, a barge of inner
 //! width b centred at x_c with its bottom at the water surface, a load of grains rained in and
 //! settled with the bottom closed, the bottom removed at t = 0, and the run until every grain rests
 //! (speed below `run.rest_speed` for `run.rest_duration`) or `run.end_time`.
@@ -260,7 +260,7 @@ impl BargeDump {
                     })?;
             }
             let t = self.world.time();
-            let vmax = self.world.grains.max_speed();
+            let vmax = self.world.grains().max_speed();
             if vmax < f.rest_speed {
                 let since = *rest_since.get_or_insert(t);
                 if t - since >= f.rest_duration {
@@ -282,7 +282,7 @@ impl BargeDump {
                 end: f.max_time,
             });
         }
-        let g = &self.world.grains;
+        let g = &self.world.grains();
         let bottom = self.bottom();
         let load_height = (0..g.len())
             .map(|i| g.position[i].y + g.radius[i])
@@ -380,7 +380,7 @@ impl BargeDump {
 
     /// The cloud's state now.
     pub fn sample(&self) -> CloudSample {
-        let g = &self.world.grains;
+        let g = &self.world.grains();
         let h = self.scenario.water.depth;
         let below: Vec<_> = g.position.iter().filter(|p| p.y < h).copied().collect();
         let (front, spread) = if below.is_empty() {

@@ -1,4 +1,4 @@
-//! Scenario files: every parameter of PHYSICS.md §1 and §4 with its unit and default.
+//! Scenario files: every parameter of docs/model.md §1 and §4 with its unit and default.
 //!
 //! A scenario is TOML; [`DEFAULT_TOML`] (the paper's 10 cm case, embedded in the binary and printed by
 //! `dumpsim scenario show`) documents every key with its unit and default. Unknown keys are refused by
@@ -70,7 +70,7 @@ pub struct Scenario {
     pub barge: BargeSection,
     /// Load.
     pub grains: GrainSection,
-    /// Grain contact law (PHYSICS.md §1.1).
+    /// Grain contact law (docs/model.md §1.1).
     pub contact: ContactSection,
     /// Fluid force on grains.
     pub fluid_force: FluidForceSection,
@@ -115,7 +115,7 @@ impl Scenario {
         s.validate()?;
         if let Some(b) = s.coupling.bed_support {
             tracing::warn!(
-                "scenario {origin}: coupling.bed_support = {b} is no longer used and is ignored: density coupling now loads the fluid with the part of each grain's weight that its contacts do not carry (PHYSICS.md §2.1)"
+                "scenario {origin}: coupling.bed_support = {b} is no longer used and is ignored: density coupling now loads the fluid with the part of each grain's weight that its contacts do not carry (docs/model.md §2.1)"
             );
         }
         Ok(s)

@@ -1,6 +1,6 @@
 //! The choices a scenario (or a flag mapped onto it) makes about the coupling: how the grains drive
-//! the fluid (PHYSICS.md §2.4 and the decision on momentum coupling), which fluid model a fluid
-//! node runs, and whether the exchange in time is serial or parallel (PHYSICS.md §3). They live
+//! the fluid (docs/model.md §2.4 and the decision on momentum coupling), which fluid model a fluid
+//! node runs, and whether the exchange in time is serial or parallel (docs/model.md §3). They live
 //! here, below `cosim`, because the scenario file names them; `cosim` acts on them and the command
 //! line maps its flags onto them through [`Choice`].
 
@@ -39,7 +39,7 @@ pub trait Choice: Sized + Copy + 'static {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum FluidModel {
-    /// The MAC solver of the scenario (PHYSICS.md §2), coupled as the scenario says.
+    /// The MAC solver of the scenario (docs/model.md §2), coupled as the scenario says.
     #[default]
     Mac,
     /// Quiescent water: zero velocity and water density at every grain, whatever the grains do —
@@ -76,7 +76,7 @@ impl Choice for CouplingMode {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum Exchange {
-    /// The fluid advances with the grains of the end of the interval (PHYSICS.md default).
+    /// The fluid advances with the grains of the end of the interval (docs/model.md default).
     #[default]
     Serial,
     /// Both advance at once; the fluid lags one interval.

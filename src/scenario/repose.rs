@@ -1,5 +1,5 @@
 //! The angle of repose of a heap of grains formed under water: the calibration of the rolling
-//! friction μ_r (PHYSICS.md §1.1b), which does not look at the paper's Table 1.
+//! friction μ_r (docs/model.md §1.1b), which does not look at the paper's Table 1.
 //!
 //! Set-up (the fixed-funnel method, e.g. ASTM C1444, under water): the grains of a scenario rest in a
 //! narrow hopper — the barge of the scenario shrunk to `opening` wide, its bottom `drop` above the
@@ -14,7 +14,7 @@
 //! of H (clear of the rounded apex and of the toe); the angle of a flank is atan |slope|, the heap's
 //! angle the mean of the two flanks.
 //!
-//! Reference: coarse natural sand of 2–4 mm rests under water at about 30–35° (PHYSICS.md §1.1b;
+//! Reference: coarse natural sand of 2–4 mm rests under water at about 30–35° (docs/model.md §1.1b;
 //! Lane 1955, "Design of stable channels", Trans. ASCE 120, the chart of the angle of repose of
 //! non-cohesive material against size, about 31° for rounded and 35° for angular 3 mm grains).
 
@@ -118,7 +118,7 @@ pub fn run_repose(s: &Scenario) -> Result<ReposeRun, DumpError> {
             dump.step(FluidInput::Still)?;
         }
         let t = dump.world.time();
-        if dump.world.grains.max_speed() < rest_speed {
+        if dump.world.grains().max_speed() < rest_speed {
             let since = *rest_since.get_or_insert(t);
             if t - since >= rest_duration {
                 rested = true;
@@ -128,7 +128,7 @@ pub fn run_repose(s: &Scenario) -> Result<ReposeRun, DumpError> {
             rest_since = None;
         }
     }
-    let g = &dump.world.grains;
+    let g = &dump.world.grains();
     let grains: Vec<(Real, Real)> = (0..g.len())
         .map(|i| (g.position[i].x, g.position[i].y + g.radius[i]))
         .collect();

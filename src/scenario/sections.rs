@@ -135,7 +135,7 @@ pub struct ContactSection {
     pub restitution: Real,
     /// ζ(e) calibration.
     pub damping_calibration: DampingCalibration,
-    /// Rolling friction μ_r (PHYSICS.md §1.1b), grain–grain and grain–wall.
+    /// Rolling friction μ_r (docs/model.md §1.1b), grain–grain and grain–wall.
     pub rolling_friction: Real,
     /// Damping ratio η_r of the rolling dashpot.
     pub rolling_damping: Real,
@@ -281,7 +281,7 @@ pub struct RunSection {
     /// Rest duration (s).
     pub rest_duration: Real,
     /// Share of the grains that must rest for the run to end by rest (0 < f ≤ 1; 1, the default,
-    /// is PHYSICS.md §4's rule: every grain). Below 1 a dump ends once the deposit has formed
+    /// is docs/model.md §4's rule: every grain). Below 1 a dump ends once the deposit has formed
     /// instead of waiting for the last grains a vortex keeps aloft; those grains are left where
     /// they are. Not written when 1, so a default scenario file is unchanged.
     #[serde(skip_serializing_if = "every_grain")]
@@ -349,7 +349,7 @@ pub struct CouplingSection {
     /// grains (the mixture density carries only the vertical exchange).
     pub density_drag: bool,
     /// The threshold rule of earlier versions (a grain counted as bed once its contacts carried this
-    /// fraction of its weight), replaced by the weight accounting of PHYSICS.md §2.1. Still read so
+    /// fraction of its weight), replaced by the weight accounting of docs/model.md §2.1. Still read so
     /// that older scenario files and recordings load; ignored, with a warning.
     #[serde(default, skip_serializing)]
     pub bed_support: Option<Real>,

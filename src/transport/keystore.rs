@@ -23,7 +23,7 @@
 //!   discovery, liveliness and every topic's submessages (`metadata_protection_kind`) encrypted.
 //!   SROS2's default governance only signs whole messages; RustDDS 0.15.1 then still sends the
 //!   topic names and type names of its discovery in plain text (seen on the wire, and the test
-//!   `tests/secured_runs_refuse_strangers.rs` checks that they no longer cross). The payload is not
+//!   `tests/suite/secured_runs_refuse_strangers.rs` checks that they no longer cross). The payload is not
 //!   encrypted a second time (`data_protection_kind` NONE: it travels inside the encrypted
 //!   submessage), because RustDDS 0.15.1 cannot read an encrypted payload that was fragmented
 //!   ("DataFrag serializedData length … exceeds fragmentsInSubmessage × fragmentSize"), and the

@@ -9,7 +9,7 @@
 //!   `<ns>/fluid_field`, types `dumpsim_msgs/msg/*`;
 //!   the DEM also publishes the simulated time on the global `/clock` (`rosgraph_msgs/msg/Clock`).
 //!   No spinner runs, so ros2-client's own `/clock` reader (typed `builtin_interfaces/Time`) is never
-//!   created and the type clash noted in PITFALLS.md does not arise.
+//!   created, and the clash of its type with ROS 2's `rosgraph_msgs/msg/Clock` does not arise.
 //! * QoS: reliable, volatile, keep-last 32 on both writers and readers (a reader's default is
 //!   best-effort depth 1, which would lose samples under load). With loopback discovery the grain
 //!   states and fluid samples travel in parts of at most 900 grains (contract version 3), with

@@ -157,7 +157,7 @@ impl Nodes {
         let dem = match dem_cmd.spawn() {
             Ok(c) => c,
             Err(e) => {
-                crate::cli::signals::terminate(fluid.id());
+                crate::cli::signals::terminate(&mut fluid);
                 let _ = fluid.wait();
                 stop_child(&mut recorder);
                 return Err(anyhow::Error::new(e).context("cannot start the DEM node"));
@@ -173,8 +173,8 @@ impl Nodes {
 
     /// Stops the DEM and fluid nodes and the recorder.
     fn stop_all(&mut self) {
-        crate::cli::signals::terminate(self.dem.id());
-        crate::cli::signals::terminate(self.fluid.id());
+        crate::cli::signals::terminate(&mut self.dem);
+        crate::cli::signals::terminate(&mut self.fluid);
         stop_process(&mut self.dem);
         stop_process(&mut self.fluid);
         stop_child(&mut self.recorder);
@@ -429,7 +429,7 @@ fn stop_child(c: &mut Option<Child>) {
 
 /// SIGTERM, up to 10 s to exit, then SIGKILL; waits for the child.
 fn stop_process(ch: &mut Child) {
-    crate::cli::signals::terminate(ch.id());
+    crate::cli::signals::terminate(ch);
     let until = Instant::now() + Duration::from_secs(10);
     while Instant::now() < until {
         if let Ok(Some(_)) = ch.try_wait() {
@@ -453,7 +453,7 @@ fn finish_recorder(c: &mut Option<Child>, out: &Path) -> anyhow::Result<Option<R
     let Some(ch) = c.as_mut() else {
         return Ok(None);
     };
-    crate::cli::signals::terminate(ch.id());
+    crate::cli::signals::terminate(ch);
     let until = Instant::now() + Duration::from_secs(10);
     let status = loop {
         if let Some(st) = ch.try_wait()? {

@@ -1,0 +1,68 @@
+//! Contract: `dumpsim sweep` runs every depth with consecutive grain seeds, writes each run to
+//! `sweep.json` with the widths a single run of that scenario gives (the same bits), prints each
+//! width as the mean ± sample standard deviation of those runs, and draws the profile figure.
+
+use dumpsim::cosim::driver::{run_coupled, NoClock, Quiet};
+use dumpsim::scenario::Scenario;
+use std::process::Command;
+
+const SMALL: &str = "name = \"sweep\"\n[grains]\ncount = 40\n[run]\nend_time = 0.4\n";
+
+#[test]
+fn a_small_sweep_prints_mean_and_sd_of_its_runs_and_writes_them() {
+    let d = std::env::temp_dir().join(format!("dumpsim-sweep-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    let f = d.join("s.toml");
+    std::fs::write(&f, SMALL).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_dumpsim"))
+        .args([
+            "sweep", "--quiet", "--depths", "0.1", "--seeds", "2", "--jobs", "2",
+        ])
+        .arg("--scenario")
+        .arg(&f)
+        .arg("--out")
+        .arg(d.join("out"))
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout).to_string();
+    assert!(
+        out.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("out/sweep.json")).unwrap()).unwrap();
+    let runs = json.as_array().unwrap();
+    assert_eq!(runs.len(), 2, "{json}");
+    // Each run is the single run of its seed (seeds 1 and 2: the scenario's and the next).
+    let mut extents = vec![];
+    for (k, r) in runs.iter().enumerate() {
+        let seed = k as u64 + 1;
+        assert_eq!(r["seed"].as_u64(), Some(seed));
+        let mut s = Scenario::from_toml(SMALL, "s").unwrap();
+        s.grains.seed = seed;
+        let o = run_coupled(&s, &mut Quiet, &mut NoClock).unwrap();
+        let e = r["widths_m"]["extent"].as_f64().unwrap();
+        assert_eq!(e, o.dump.deposit.widths.extent, "seed {seed}: extent");
+        assert_eq!(
+            r["widths_m"]["span95"].as_f64().unwrap(),
+            o.dump.deposit.widths.span95,
+            "seed {seed}: span95"
+        );
+        extents.push(e * 100.0);
+    }
+    assert_ne!(extents[0], extents[1], "two seeds, two samples");
+    // The printed extent is their mean ± the sample standard deviation (n − 1), in cm.
+    let mean = (extents[0] + extents[1]) / 2.0;
+    let sd = (extents[0] - extents[1]).abs() / 2f64.sqrt();
+    let row = stdout
+        .lines()
+        .find(|l| l.trim_start().starts_with("10cm"))
+        .unwrap_or_else(|| panic!("no 10 cm row: {stdout}"));
+    let want = format!("{mean:6.2} ± {sd:5.2}");
+    assert!(row.contains(&want), "row `{row}` lacks the extent `{want}`");
+    assert!(row.contains("38.24 cm") && row.contains("~40 cm"), "{row}");
+    let png = std::fs::read(d.join("out/deposit-profiles.png")).unwrap();
+    assert_eq!(&png[1..4], b"PNG");
+}

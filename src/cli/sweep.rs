@@ -1,4 +1,8 @@
 //! `dumpsim sweep`: the dump over a list of water depths, beside the paper's Table 1.
+//!
+//! Writes `sweep.json` (every run), `sweep-table.json` (per depth the mean and the sample standard
+//! deviation, n − 1, of each width over the seeds, in m, at full precision: the printed table) and
+//! `deposit-profiles.svg/.png`.
 
 use crate::cli::common::{bar, load_scenario, utc_stamp, WallClock};
 use crate::cli::jobs::parallel;
@@ -102,6 +106,7 @@ pub fn sweep(args: SweepArgs) -> anyhow::Result<()> {
         "wall"
     );
     let mut json = vec![];
+    let mut table = vec![];
     let mut panels = vec![];
     for &d in &args.depths {
         let runs: Vec<_> = rows.iter().filter(|r| r.0 == d).collect();
@@ -148,6 +153,14 @@ pub fn sweep(args: SweepArgs) -> anyhow::Result<()> {
             },
             wall
         );
+        let cm = |(m, sd): (f64, f64)| serde_json::json!({ "mean": m / 100.0, "sd": sd / 100.0 });
+        table.push(serde_json::json!({
+            "depth_m": d, "runs": runs.len(), "at_rest": rested.len(),
+            "extent_m": cm(ext), "span95_m": cm(s95), "span1d_m": cm(s1d),
+            "time_to_rest_s": (!rested.is_empty()).then(|| serde_json::json!({ "mean": tr, "sd": trsd })),
+            "resting_99_s": (!settled.is_empty()).then(|| serde_json::json!({ "mean": t99, "sd": t99sd })),
+            "paper_computed_m": paper.map(|p| p.1), "paper_measured_m": paper.and_then(|p| p.2),
+        }));
         for (_, seed, o, wall) in &runs {
             json.push(serde_json::json!({
                 "depth_m": d, "seed": seed, "widths_m": o.dump.deposit.widths,
@@ -176,6 +189,13 @@ pub fn sweep(args: SweepArgs) -> anyhow::Result<()> {
     std::fs::write(&path, serde_json::to_string_pretty(&json)?)
         .with_context(|| format!("cannot write {}", path.display()))?;
     println!("every run written to {}", path.display());
+    let path = out.join("sweep-table.json");
+    std::fs::write(&path, serde_json::to_string_pretty(&table)?)
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    println!(
+        "the table (mean and sample standard deviation per depth) written to {}",
+        path.display()
+    );
     match dumpsim::report::deposit_panels(
         &panels,
         base.barge.center,

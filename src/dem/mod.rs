@@ -791,6 +791,25 @@ mod tests {
     }
 
     #[test]
+    #[cfg(any(debug_assertions, feature = "checked"))]
+    #[should_panic(expected = "outside the kinematics")]
+    fn an_unchecked_read_out_of_range_is_caught_in_checked_builds() {
+        // The suite builds with the `checked` feature: the bound that the SAFETY argument of the
+        // pair loop's unchecked reads rests on is asserted before the read.
+        use crate::math::Vector;
+        let (p, v) = (vec![Vector::zeros(); 2], vec![Vector::zeros(); 2]);
+        let (o, r) = (vec![0.0; 2], vec![0.0; 2]);
+        let k = super::pairs::Kinematics {
+            pos: &p,
+            vel: &v,
+            omg: &o,
+            rad: &r,
+        };
+        // SAFETY: none on purpose: index 2 is out of range, and the checked build panics first.
+        let _ = unsafe { k.at_unchecked(2) };
+    }
+
+    #[test]
     fn the_chunked_pair_stage_gives_the_one_thread_bits_on_either_instruction_set() {
         // More than two chunks of grains, so that the two-pass path (each pair's force stored, the
         // reactions summed by the partner's job) runs, against the one-thread path.

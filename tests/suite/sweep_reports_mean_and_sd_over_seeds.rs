@@ -1,6 +1,7 @@
 //! Contract: `dumpsim sweep` runs every depth with consecutive grain seeds, writes each run to
-//! `sweep.json` with the widths a single run of that scenario gives (the same bits), prints each
-//! width as the mean ± sample standard deviation of those runs, and draws the profile figure.
+//! `sweep.json` with the widths a single run of that scenario gives (the same bits), gives each
+//! width as the mean ± sample standard deviation (n − 1) of those runs in `sweep-table.json` (full
+//! precision) and in the printed table, and draws the profile figure.
 
 use dumpsim::cosim::driver::{run_coupled, NoClock, Quiet};
 use dumpsim::scenario::Scenario;
@@ -53,6 +54,23 @@ fn a_small_sweep_prints_mean_and_sd_of_its_runs_and_writes_them() {
         extents.push(e * 100.0);
     }
     assert_ne!(extents[0], extents[1], "two seeds, two samples");
+    // The table as JSON: mean and sample sd (n − 1: |a − b|/√2 for two) at full precision.
+    let table: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("out/sweep-table.json")).unwrap())
+            .unwrap();
+    let row = &table[0];
+    assert_eq!(row["depth_m"].as_f64(), Some(0.1));
+    assert_eq!(row["runs"].as_u64(), Some(2));
+    let (a, b) = (extents[0] / 100.0, extents[1] / 100.0);
+    let (m, sd) = (
+        row["extent_m"]["mean"].as_f64().unwrap(),
+        row["extent_m"]["sd"].as_f64().unwrap(),
+    );
+    assert!((m - (a + b) / 2.0).abs() < 1e-15, "mean {m} of {a} and {b}");
+    assert!(
+        (sd - (a - b).abs() / 2f64.sqrt()).abs() < 1e-15,
+        "sd {sd} of {a} and {b} is not the sample sd"
+    );
     // The printed extent is their mean ± the sample standard deviation (n − 1), in cm.
     let mean = (extents[0] + extents[1]) / 2.0;
     let sd = (extents[0] - extents[1]).abs() / 2f64.sqrt();

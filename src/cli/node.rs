@@ -130,13 +130,25 @@ pub fn node(kind: NodeKind) -> anyhow::Result<()> {
                     println!("progress {} {}", p.time, p.end);
                 }
             };
-            let o = dumpsim::nodes::run_dem_node(
+            let o = match dumpsim::nodes::run_dem_node(
                 &s,
                 c,
                 dumpsim::threads::workers(a.threads)?,
                 &mut progress,
                 &crate::cli::signals::stop_requested,
-            )?;
+            ) {
+                Ok(o) => o,
+                Err(dumpsim::nodes::NodeError::Stopped { step, partial }) => {
+                    // What the run computed until the stop, for the launcher's partial summary.
+                    write(
+                        &a.out,
+                        "dem-partial.json",
+                        serde_json::to_string_pretty(&partial)?,
+                    )?;
+                    return Err(dumpsim::nodes::NodeError::Stopped { step, partial }.into());
+                }
+                Err(e) => return Err(e.into()),
+            };
             println!(
                 "dem node: {} grains, {} intervals, {:.3} s simulated, ended by {:?}; span95 {:.2} cm; DEM {:.2} s, waiting for the fluid {:.2} s; digest {}",
                 o.dump.grains,

@@ -8,13 +8,41 @@ extern "C" fn on_signal(_: libc::c_int) {
     STOP.store(true, Ordering::SeqCst);
 }
 
-/// Installs the handler for SIGINT and SIGTERM.
+/// Installs the handling of SIGINT and SIGTERM: call it before any thread that should not see them
+/// is started (the DDS participant's event loops). The two signals are blocked in the calling
+/// thread, so every thread started after it inherits the mask, and one thread of their own waits
+/// for them with `sigwait` and sets the flag. A signal delivered to a thread in a system call
+/// interrupts it (EINTR): RustDDS's event loop, interrupted so in `epoll_wait`, stopped for good and
+/// the DEM's last message (ABORTED) was lost in about half the runs. The handler stays installed
+/// for a thread that still has them unblocked (one started before this call).
 pub fn install() {
-    // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
-    unsafe {
-        libc::signal(libc::SIGINT, on_signal as *const () as libc::sighandler_t);
-        libc::signal(libc::SIGTERM, on_signal as *const () as libc::sighandler_t);
-    }
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        // SAFETY: the handler only stores to an atomic, which is async-signal-safe; the set is
+        // initialised by sigemptyset before use and pthread_sigmask only changes this thread's mask.
+        let set = unsafe {
+            libc::signal(libc::SIGINT, on_signal as *const () as libc::sighandler_t);
+            libc::signal(libc::SIGTERM, on_signal as *const () as libc::sighandler_t);
+            let mut set: libc::sigset_t = std::mem::zeroed();
+            libc::sigemptyset(&mut set);
+            libc::sigaddset(&mut set, libc::SIGINT);
+            libc::sigaddset(&mut set, libc::SIGTERM);
+            libc::pthread_sigmask(libc::SIG_BLOCK, &set, std::ptr::null_mut());
+            set
+        };
+        let waiter = std::thread::Builder::new()
+            .name("signals".into())
+            .spawn(move || loop {
+                let mut sig: libc::c_int = 0;
+                // SAFETY: sigwait on a valid set of signals blocked in this thread (inherited).
+                if unsafe { libc::sigwait(&set, &mut sig) } == 0 {
+                    STOP.store(true, Ordering::SeqCst);
+                }
+            });
+        if let Err(e) = waiter {
+            tracing::warn!("cannot start the signal thread ({e}); Ctrl-C may stop a node abruptly");
+        }
+    });
 }
 
 /// Lets a write to a closed pipe end the process as it ends `cat` (SIGPIPE's default action)

@@ -38,7 +38,14 @@ pub(super) fn exchange_step(
                 time: states.time,
                 reason: FinishReason::Aborted,
             };
-            publish(&link.finish, Topic::Finish, fin)?;
+            // Three copies 20 ms apart, as at a normal end: nobody acknowledges an abort and this
+            // process exits next (the fluid and the recorder drop the repeats).
+            for k in 0..3 {
+                if k > 0 {
+                    std::thread::sleep(Duration::from_millis(20));
+                }
+                publish(&link.finish, Topic::Finish, fin)?;
+            }
             return Err(NodeError::Interrupted(states.step));
         }
         publish_parts(
@@ -199,7 +206,25 @@ pub fn run_dem_node_watched(
                     last = states.step;
                     let t = Instant::now();
                     let (samples, next) =
-                        exchange_step(&mut link, &mut de, &hello, &states, n, stop, watch)?;
+                        match exchange_step(&mut link, &mut de, &hello, &states, n, stop, watch) {
+                            Ok(got) => got,
+                            Err(NodeError::Interrupted(step)) => {
+                                // The partner has been told (ABORTED); keep what was computed.
+                                return Err(NodeError::Stopped {
+                                    step,
+                                    partial: Box::new(DemNodeOutcome {
+                                        fill,
+                                        dump: dem.outcome(EndReason::Failed),
+                                        intervals: step,
+                                        substeps: dem.substeps,
+                                        compute_s,
+                                        wait_s: wait_s + t.elapsed().as_secs_f64(),
+                                        fill_s,
+                                    }),
+                                });
+                            }
+                            Err(e) => return Err(e),
+                        };
                     wait_s += t.elapsed().as_secs_f64();
                     if de.is_finished() {
                         break 'run;

@@ -58,6 +58,14 @@ pub enum NodeError {
     /// Stopped on request (Ctrl-C or SIGTERM).
     #[error("stopped on request after step {0}")]
     Interrupted(u64),
+    /// The DEM node stopped on request during the dump, with what it had computed until then.
+    #[error("stopped on request after step {step}")]
+    Stopped {
+        /// The last coupling step sent.
+        step: u64,
+        /// The run up to the stop (its end reason `failed`).
+        partial: Box<DemNodeOutcome>,
+    },
 }
 
 pub use crate::cosim::messages::{RosClock, RosTime};

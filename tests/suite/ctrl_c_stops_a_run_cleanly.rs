@@ -2,7 +2,8 @@
 //! with an error that says it stopped and leaves what it computed in `summary-partial.json`. As
 //! node processes the launcher tells its nodes, the DEM node stops on request and sends the final
 //! message with the reason `ABORTED` (it is in the recording, which the recorder finishes), and the
-//! launcher says the run was interrupted and where the logs are. The signal is sent on an event —
+//! launcher says the run was interrupted, where the logs are, and writes `summary-partial.json`
+//! from what the DEM node computed until the stop. The signal is sent on an event —
 //! the 0.1 s snapshot written, so the dump is under way — not after a fixed delay.
 
 use crate::common;
@@ -100,6 +101,20 @@ fn ctrl_c_on_a_node_run_stops_the_nodes_and_the_dem_sends_aborted() {
         "{logs}"
     );
     assert!(dem.contains("stopped on request"), "{logs}");
+    // What the DEM computed until the stop, as the launcher's partial summary.
+    let partial: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(out.join("summary-partial.json"))
+            .unwrap_or_else(|e| panic!("no summary-partial.json ({e}): {logs}")),
+    )
+    .unwrap();
+    let t = partial["outcome"]["dump"]["simulated_time"]
+        .as_f64()
+        .unwrap();
+    assert!(
+        (0.1..10.0).contains(&t),
+        "the partial summary ends at {t} s"
+    );
+    assert!(err.contains("summary-partial.json"), "{logs}");
     // The DEM's final message, ABORTED, is in the recording the recorder finished.
     let file = std::fs::File::open(&rec).unwrap_or_else(|e| panic!("no recording ({e}): {logs}"));
     let mut r = RecordingReader::new(std::io::BufReader::new(file), "r.mcap");

@@ -52,7 +52,7 @@ pub(super) fn launch(args: &RunArgs, scenario: &Scenario, out: &Path) -> anyhow:
     let pb = bar(args.quiet);
     pb.set_prefix("dump");
     let clock = Instant::now();
-    let supervised = nodes.supervise(&progress, &pb, &ns, out, &rec_path);
+    let supervised = nodes.supervise(&progress, &pb, &ns, out, &rec_path, scenario);
     pb.finish_and_clear();
     supervised?;
     let _ = reader.join();
@@ -189,6 +189,7 @@ impl Nodes {
         ns: &str,
         out: &Path,
         rec_path: &Option<PathBuf>,
+        scenario: &Scenario,
     ) -> anyhow::Result<()> {
         let (mut dem_status, mut fluid_status) = (None, None);
         loop {
@@ -211,9 +212,14 @@ impl Nodes {
             }
             if crate::cli::signals::stop_requested() {
                 self.stop_all();
+                let partial = partial_summary(scenario, out);
                 anyhow::bail!(
-                    "interrupted: the nodes were told to stop; their logs are in {}{}",
+                    "interrupted: the nodes were told to stop; their logs are in {}{}{}",
                     out.display(),
+                    partial.map_or(String::new(), |p| format!(
+                        "; what the DEM computed until then is in {}",
+                        p.display()
+                    )),
                     rec_path.as_ref().map_or(String::new(), |p| format!(
                         "; the recording up to the stop is in {}",
                         p.display()
@@ -362,6 +368,33 @@ fn follow_progress(
         other
     });
     (rx, reader)
+}
+
+/// After a stop: `summary-partial.json` from the DEM node's `dem-partial.json` (the fluid node
+/// reports nothing when stopped), or `None` when the DEM stopped before the dump.
+fn partial_summary(scenario: &Scenario, out: &Path) -> Option<PathBuf> {
+    let d: DemNodeOutcome = node_report(out, "dem-partial.json").ok()?;
+    let outcome = CoupledOutcome {
+        fill: d.fill,
+        dump: d.dump,
+        mode: scenario.coupling.mode,
+        intervals: d.intervals,
+        substeps: d.substeps,
+        fluid_steps: 0,
+        mean_pressure_iterations: 0.0,
+        fluid_cells: (0, 0),
+        clipped_cells: 0,
+        fluid_digest: "n/a (the fluid node was stopped)".into(),
+        time: Default::default(),
+    };
+    let wall = d.fill_s + d.compute_s + d.wait_s;
+    match super::write_summary(scenario, &outcome, wall, &out.join("summary-partial.json")) {
+        Ok((_, p)) => Some(p),
+        Err(e) => {
+            tracing::warn!("partial summary not written: {e:#}");
+            None
+        }
+    }
 }
 
 /// The run's outcome from `dem.json` and `fluid.json` (a user's fluid node reports nothing).

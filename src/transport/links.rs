@@ -126,9 +126,21 @@ pub fn handshake(
     let start = Instant::now();
     let mut need_recorder = config.wait_for_recorder;
     let mut partner: Option<Hello> = None;
+    let mut told = std::collections::BTreeSet::new();
     loop {
         if stop() {
             return Err(TransportError::Stopped);
+        }
+        // Each participant the security refused, as soon as that is final: a user (or a test)
+        // waiting for a partner sees who tried to join.
+        for r in super::security::definite_refusals() {
+            if told.insert(r.participant.clone()) {
+                tracing::warn!(
+                    "DDS security: refused participant {} ({})",
+                    r.participant,
+                    r.reason
+                );
+            }
         }
         publish(out, Topic::Hello, ours.clone())?;
         let until = Instant::now() + Duration::from_millis(100);

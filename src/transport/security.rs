@@ -205,6 +205,25 @@ pub fn refusals() -> Vec<Refusal> {
         .collect()
 }
 
+/// The refusals that are already final while a node runs: those RustDDS logged and the rejected
+/// authentications (a handshake still pending is not counted here; [`refusals`] names it at the
+/// end, when it has never completed).
+pub fn definite_refusals() -> Vec<Refusal> {
+    let mut all = REFUSED.lock().map(|m| m.clone()).unwrap_or_default();
+    if let Ok(auth) = AUTH.lock() {
+        for (p, _) in auth.iter().filter(|(_, s)| s.as_str() == "Rejected") {
+            all.entry(p.clone())
+                .or_insert_with(|| "authentication rejected".to_string());
+        }
+    }
+    all.into_iter()
+        .map(|(participant, reason)| Refusal {
+            participant,
+            reason,
+        })
+        .collect()
+}
+
 /// Reads a participant's authentication events in the background (RustDDS reports them on its
 /// status channel, which nothing else here reads) until dropped.
 pub(super) struct AuthWatch {

@@ -206,22 +206,33 @@ fn strangers_without_the_keystore_are_refused_and_named() {
     // Two strangers on the second host: a fluid node with no security, and one with a keystore
     // (a CA) of its own.
     let own = keystore(&d, "strangers-keys");
-    let dem = node(62, "dem", &d, &format!("--keystore {}", k.display()), 15.0);
-    let plain = node(62, "fluid", &d, "", 15.0);
+    // Events, not a fixed time-out: the DEM (which would wait 300 s) is stopped once it has named
+    // the stranger without security and the stranger with a CA of its own has been told it is not
+    // signed by this keystore's CA; then the strangers are stopped.
+    let dem = node(62, "dem", &d, &format!("--keystore {}", k.display()), 300.0);
+    let plain = node(62, "fluid", &d, "", 300.0);
     let foreign = node(
         62,
         "fluid",
         &d,
         &format!("--keystore {}", own.display()),
-        15.0,
+        300.0,
     )
     .replace("/fluid ", "/fluid-foreign ")
     .replace("fluid.log", "fluid-foreign.log");
-    let out = common::two_hosts(
-        std::process::id() % 100_000,
-        &dem,
-        &format!("{plain} & {foreign}; wait"),
+    let dd = d.display();
+    let host_a = format!(
+        "{dem} & dp=$!; i=0; \
+         until grep -q \"DDS security: refused participant\" {dd}/dem.log 2>/dev/null \
+           && grep -q \"not signed by this keystore\" {dd}/fluid-foreign.log 2>/dev/null \
+           || [ $i -ge 3000 ]; do sleep 0.1; i=$((i+1)); done; \
+         kill -TERM $dp; wait $dp; st=$?; touch {dd}/strangers-stop; exit $st"
     );
+    let host_b = format!(
+        "{plain} & p1=$!; {foreign} & p2=$!; \
+         until [ -e {dd}/strangers-stop ]; do sleep 0.1; done; kill -TERM $p1 $p2; wait"
+    );
+    let out = common::two_hosts(std::process::id() % 100_000, &host_a, &host_b);
     let so = String::from_utf8_lossy(&out.stdout).to_string();
     let dem_log = read(&d, "dem.log");
     let logs = format!(
@@ -230,9 +241,13 @@ fn strangers_without_the_keystore_are_refused_and_named() {
         read(&d, "fluid.log"),
         read(&d, "fluid-foreign.log")
     );
-    // The run did not complete: the DEM never heard a fluid node and wrote no result.
+    // The run did not complete: the DEM never heard a fluid node (it was stopped while waiting for
+    // one) and wrote no result.
     assert_ne!(common::printed::<i32>(&so, "a_status="), 0, "{logs}");
-    assert!(dem_log.contains("fluid node silent"), "{logs}");
+    assert!(
+        dem_log.contains("stopped on request while waiting for the partner"),
+        "{logs}"
+    );
     assert!(!d.join("dem/dem.json").exists(), "{logs}");
     // The DEM named both strangers, with their reasons.
     let refused: usize = dem_log

@@ -380,13 +380,8 @@ fn draw_snapshot<DB: DrawingBackend>(
         .fold(0.0, Real::max);
     // The colour key's range (m/s), a round number at or above the largest speed shown.
     let vkey = nice_ceiling(vmax_data.max(1e-4));
-    let (plot, key) = if s.speed.is_some() {
-        let w = root.dim_in_pixel().0;
-        root.split_horizontally(w.saturating_sub(KEY_WIDTH))
-    } else {
-        let w = root.dim_in_pixel().0;
-        root.split_horizontally(w)
-    };
+    let key_w = if s.speed.is_some() { KEY_WIDTH } else { 0 };
+    let (plot, key) = root.split_horizontally(root.dim_in_pixel().0.saturating_sub(key_w));
     let title = if s.speed.is_some() {
         format!(
             "t = {:.2} s after release: grains, flow arrows and flow speed",

@@ -122,31 +122,30 @@ pub fn draw_snapshot(
     // Arrows every 2 cm, closer in shallow water (ten rows over the depth at least).
     let spacing = (s.water.depth / 10.0).min(0.02);
     let stride = ((spacing / fl.grid.dx).round() as usize).max(1);
-    let mut arrows = vec![];
-    for j in (stride / 2..fl.grid.nz).step_by(stride) {
-        for i in (stride / 2..fl.grid.nx).step_by(stride) {
-            let (x, z) = ((i as f64 + 0.5) * fl.grid.dx, (j as f64 + 0.5) * fl.grid.dz);
-            if x < x0 || x > x1 {
-                continue;
-            }
-            let (ii, jj) = (i as isize, j as isize);
-            let u = 0.5 * (fl.u.at(ii, jj) + fl.u.at(ii + 1, jj));
-            let w = 0.5 * (fl.w.at(ii, jj) + fl.w.at(ii, jj + 1));
-            arrows.push((x, z, u, w));
-        }
-    }
-    // The flow speed at the cell centres of the window's columns, under the grains.
+    // The velocity at the cell centres of the window's columns (face values averaged), once: the
+    // speed map under the grains shows every cell, the arrows every `stride`-th.
     let (i0, i1) = (
         ((x0 / fl.grid.dx).floor().max(0.0) as usize).min(fl.grid.nx),
         ((x1 / fl.grid.dx).ceil().max(0.0) as usize).min(fl.grid.nx),
     );
+    let centre = |i: usize, j: usize| {
+        let (ii, jj) = (i as isize, j as isize);
+        (
+            0.5 * (fl.u.at(ii, jj) + fl.u.at(ii + 1, jj)),
+            0.5 * (fl.w.at(ii, jj) + fl.w.at(ii, jj + 1)),
+        )
+    };
     let mut speed = Vec::with_capacity((i1 - i0) * fl.grid.nz);
+    let mut arrows = vec![];
     for j in 0..fl.grid.nz {
         for i in i0..i1 {
-            let (ii, jj) = (i as isize, j as isize);
-            let u = 0.5 * (fl.u.at(ii, jj) + fl.u.at(ii + 1, jj));
-            let w = 0.5 * (fl.w.at(ii, jj) + fl.w.at(ii, jj + 1));
+            let (u, w) = centre(i, j);
             speed.push((u * u + w * w).sqrt());
+            let (x, z) = ((i as f64 + 0.5) * fl.grid.dx, (j as f64 + 0.5) * fl.grid.dz);
+            let on_lattice = i % stride == stride / 2 && j % stride == stride / 2;
+            if on_lattice && (x0..=x1).contains(&x) {
+                arrows.push((x, z, u, w));
+            }
         }
     }
     let snap = Snapshot {

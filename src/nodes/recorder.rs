@@ -67,7 +67,12 @@ pub fn run_recorder_node(
             tracing::info!("stopped on request; finishing the recording");
             stop_asked = Some(Instant::now());
         }
-        if !started && last_hello.elapsed() >= Duration::from_millis(100) {
+        // Greets every 100 ms until the run starts, then every 500 ms until its final message: the
+        // hello topic is volatile, and a fluid node that waits for the recorder may match the
+        // recorder's writer only after the DEM's first grain states (seen: the fluid then waited
+        // for a greeting that had stopped, and the DEM gave up after its step time-out).
+        let every = Duration::from_millis(if started { 500 } else { 100 });
+        if finished_at.is_none() && last_hello.elapsed() >= every {
             publish(&link.hello_out, Topic::Hello, hello.clone())?;
             last_hello = Instant::now();
         }

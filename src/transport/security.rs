@@ -182,38 +182,31 @@ static REFUSED: Mutex<BTreeMap<String, String>> = Mutex::new(BTreeMap::new());
 static AUTH: Mutex<BTreeMap<String, String>> = Mutex::new(BTreeMap::new());
 static UNPROTECTED: AtomicU64 = AtomicU64::new(0);
 
-/// Participants refused so far in this process, by GUID prefix: those the log names, those whose
-/// authentication was rejected, and those whose authentication began and never completed (their
-/// identity was not accepted, e.g. a certificate of another CA).
+/// Participants refused so far in this process, by GUID prefix: the final refusals
+/// ([`definite_refusals`]) and those whose authentication began and never completed (their
+/// identity was not accepted, e.g. a certificate of another CA): for a node's report at its end.
 pub fn refusals() -> Vec<Refusal> {
+    refused(true)
+}
+
+/// The refusals that are already final while a node runs: those RustDDS logged and the rejected
+/// authentications (a handshake still pending is not counted; [`refusals`] names it at the end,
+/// when it has never completed).
+pub fn definite_refusals() -> Vec<Refusal> {
+    refused(false)
+}
+
+fn refused(with_pending: bool) -> Vec<Refusal> {
     let mut all = REFUSED.lock().map(|m| m.clone()).unwrap_or_default();
     if let Ok(auth) = AUTH.lock() {
         for (p, status) in auth.iter() {
             let reason = match status.as_str() {
                 "Authenticated" | "Unauthenticated" => continue,
                 "Rejected" => "authentication rejected",
+                _ if !with_pending => continue,
                 _ => "authentication never completed (an identity this keystore's CA did not sign)",
             };
             all.entry(p.clone()).or_insert_with(|| reason.to_string());
-        }
-    }
-    all.into_iter()
-        .map(|(participant, reason)| Refusal {
-            participant,
-            reason,
-        })
-        .collect()
-}
-
-/// The refusals that are already final while a node runs: those RustDDS logged and the rejected
-/// authentications (a handshake still pending is not counted here; [`refusals`] names it at the
-/// end, when it has never completed).
-pub fn definite_refusals() -> Vec<Refusal> {
-    let mut all = REFUSED.lock().map(|m| m.clone()).unwrap_or_default();
-    if let Ok(auth) = AUTH.lock() {
-        for (p, _) in auth.iter().filter(|(_, s)| s.as_str() == "Rejected") {
-            all.entry(p.clone())
-                .or_insert_with(|| "authentication rejected".to_string());
         }
     }
     all.into_iter()

@@ -15,6 +15,23 @@ use std::time::{Duration, Instant};
 /// A dump that cannot end by rest before it is stopped (rest speed 1e-12 m/s), with coarse cells.
 const LONG: &str = "name = \"ctrlc\"\n[grains]\ncount = 60\n[run]\nend_time = 10.0\nrest_speed = 1e-12\n[fluid]\ncell_size = 0.01\n";
 
+/// `summary-partial.json` in `out` ends inside the dump: after the 0.1 s at which the signal was
+/// sent, before the run's end time.
+fn partial_summary_ends_in_the_dump(out: &std::path::Path, logs: &str) {
+    let partial: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(out.join("summary-partial.json"))
+            .unwrap_or_else(|e| panic!("no summary-partial.json ({e}): {logs}")),
+    )
+    .unwrap();
+    let t = partial["outcome"]["dump"]["simulated_time"]
+        .as_f64()
+        .unwrap();
+    assert!(
+        (0.1..10.0).contains(&t),
+        "the partial summary ends at {t} s"
+    );
+}
+
 #[test]
 fn ctrl_c_on_an_in_process_run_leaves_a_partial_summary() {
     let d = common::fresh_dir("ctrlc-inproc");
@@ -53,18 +70,7 @@ fn ctrl_c_on_an_in_process_run_leaves_a_partial_summary() {
     assert!(!o.status.success(), "an interrupted run must fail: {err}");
     assert!(!err.contains("panicked"), "{err}");
     assert!(err.contains("the run stopped"), "{err}");
-    let partial: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(out.join("summary-partial.json"))
-            .unwrap_or_else(|e| panic!("no summary-partial.json ({e}): {err}")),
-    )
-    .unwrap();
-    let t = partial["outcome"]["dump"]["simulated_time"]
-        .as_f64()
-        .unwrap();
-    assert!(
-        (0.1..10.0).contains(&t),
-        "the partial summary ends at {t} s"
-    );
+    partial_summary_ends_in_the_dump(&out, &err);
     assert!(
         !out.join("summary.json").exists(),
         "a complete summary was written"
@@ -102,18 +108,7 @@ fn ctrl_c_on_a_node_run_stops_the_nodes_and_the_dem_sends_aborted() {
     );
     assert!(dem.contains("stopped on request"), "{logs}");
     // What the DEM computed until the stop, as the launcher's partial summary.
-    let partial: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(out.join("summary-partial.json"))
-            .unwrap_or_else(|e| panic!("no summary-partial.json ({e}): {logs}")),
-    )
-    .unwrap();
-    let t = partial["outcome"]["dump"]["simulated_time"]
-        .as_f64()
-        .unwrap();
-    assert!(
-        (0.1..10.0).contains(&t),
-        "the partial summary ends at {t} s"
-    );
+    partial_summary_ends_in_the_dump(&out, &logs);
     assert!(err.contains("summary-partial.json"), "{logs}");
     // The DEM's final message, ABORTED, is in the recording the recorder finished.
     let file = std::fs::File::open(&rec).unwrap_or_else(|e| panic!("no recording ({e}): {logs}"));

@@ -374,20 +374,9 @@ fn follow_progress(
 /// reports nothing when stopped), or `None` when the DEM stopped before the dump.
 fn partial_summary(scenario: &Scenario, out: &Path) -> Option<PathBuf> {
     let d: DemNodeOutcome = node_report(out, "dem-partial.json").ok()?;
-    let outcome = CoupledOutcome {
-        fill: d.fill,
-        dump: d.dump,
-        mode: scenario.coupling.mode,
-        intervals: d.intervals,
-        substeps: d.substeps,
-        fluid_steps: 0,
-        mean_pressure_iterations: 0.0,
-        fluid_cells: (0, 0),
-        clipped_cells: 0,
-        fluid_digest: "n/a (the fluid node was stopped)".into(),
-        time: Default::default(),
-    };
     let wall = d.fill_s + d.compute_s + d.wait_s;
+    let f = no_fluid_report(d.intervals, "n/a (the fluid node was stopped)");
+    let outcome = coupled(scenario, d, f);
     match super::write_summary(scenario, &outcome, wall, &out.join("summary-partial.json")) {
         Ok((_, p)) => Some(p),
         Err(e) => {
@@ -397,23 +386,23 @@ fn partial_summary(scenario: &Scenario, out: &Path) -> Option<PathBuf> {
     }
 }
 
-/// The run's outcome from `dem.json` and `fluid.json` (a user's fluid node reports nothing).
-fn collect(args: &RunArgs, scenario: &Scenario, out: &Path) -> anyhow::Result<CoupledOutcome> {
-    let d: DemNodeOutcome = node_report(out, "dem.json")?;
-    let f: FluidNodeOutcome = match &args.fluid_cmd {
-        None => node_report(out, "fluid.json")?,
-        Some(_) => FluidNodeOutcome {
-            steps: d.intervals,
-            fluid_steps: 0,
-            fluid_digest: "n/a (external fluid node)".into(),
-            mean_pressure_iterations: 0.0,
-            fluid_cells: (0, 0),
-            clipped_cells: 0,
-            compute_s: 0.0,
-            answer_s: 0.0,
-        },
-    };
-    Ok(CoupledOutcome {
+/// What stands in for the fluid node's report when there is none (a user's node, a stopped one).
+fn no_fluid_report(steps: u64, why: &str) -> FluidNodeOutcome {
+    FluidNodeOutcome {
+        steps,
+        fluid_steps: 0,
+        fluid_digest: why.into(),
+        mean_pressure_iterations: 0.0,
+        fluid_cells: (0, 0),
+        clipped_cells: 0,
+        compute_s: 0.0,
+        answer_s: 0.0,
+    }
+}
+
+/// The run's outcome from the two nodes' reports.
+fn coupled(scenario: &Scenario, d: DemNodeOutcome, f: FluidNodeOutcome) -> CoupledOutcome {
+    CoupledOutcome {
         fill: d.fill,
         dump: d.dump,
         mode: scenario.coupling.mode,
@@ -425,7 +414,17 @@ fn collect(args: &RunArgs, scenario: &Scenario, out: &Path) -> anyhow::Result<Co
         clipped_cells: f.clipped_cells,
         fluid_digest: f.fluid_digest,
         time: Default::default(),
-    })
+    }
+}
+
+/// The run's outcome from `dem.json` and `fluid.json` (a user's fluid node reports nothing).
+fn collect(args: &RunArgs, scenario: &Scenario, out: &Path) -> anyhow::Result<CoupledOutcome> {
+    let d: DemNodeOutcome = node_report(out, "dem.json")?;
+    let f: FluidNodeOutcome = match &args.fluid_cmd {
+        None => node_report(out, "fluid.json")?,
+        Some(_) => no_fluid_report(d.intervals, "n/a (external fluid node)"),
+    };
+    Ok(coupled(scenario, d, f))
 }
 
 /// A node's own account of its run (`dem.json`, `fluid.json`) in the run folder `out`.

@@ -13,7 +13,7 @@
 //!   group, robust to a single straggler), its depth `h − z_front`; the spread is the distance between
 //!   the 5 % and 95 % quantiles of x.
 
-use crate::math::{Real, Vector};
+use crate::math::{Real, Vector, Vector3};
 use serde::{Deserialize, Serialize};
 
 /// Deposit profile and widths.
@@ -156,12 +156,7 @@ pub fn deposit(grains: &[(Vector, Real, Real)], bin: Real) -> Deposit {
     sorted.sort_by(|a, b| a.0.total_cmp(&b.0));
     let total: Real = sorted.iter().map(|s| s.1).sum();
     let span95 = mass_quantile(&sorted, total, 0.975) - mass_quantile(&sorted, total, 0.025);
-    let first = thickness.iter().position(|&t| t >= bin);
-    let last = thickness.iter().rposition(|&t| t >= bin);
-    let span1d = match (first, last) {
-        (Some(a), Some(b)) => (b + 1 - a) as Real * bin,
-        _ => 0.0,
-    };
+    let span1d = span_at_least(&thickness, bin, bin);
     let center = sorted.iter().map(|s| s.0 * s.1).sum::<Real>() / total;
     Deposit {
         grains: grains.len(),
@@ -177,6 +172,102 @@ pub fn deposit(grains: &[(Vector, Real, Real)], bin: Real) -> Deposit {
             span1d,
         },
         center,
+    }
+}
+
+/// From the first to the last bin (of width `bin`) at least `least` thick (m); 0 when none is.
+fn span_at_least(thickness: &[Real], bin: Real, least: Real) -> Real {
+    let first = thickness.iter().position(|&t| t >= least);
+    let last = thickness.iter().rposition(|&t| t >= least);
+    match (first, last) {
+        (Some(a), Some(b)) => (b + 1 - a) as Real * bin,
+        _ => 0.0,
+    }
+}
+
+/// A 3D deposit (docs/model.md §6): the profile across the barge averaged along y, the thickness
+/// map over x–y, and the widths along y.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Deposit3 {
+    /// The profile across the barge (the quantity of Table 1): per bin of x the thickness averaged
+    /// over y, the mass summed over y; extent and span95 along x as in 2D, span1d on this profile.
+    pub profile: Deposit,
+    /// The thickness map: the highest sphere top of each cell (m), x fastest, `nx` × `ny` cells of
+    /// `profile.bin_width` × `bin_y` from (`profile.x0`, 0).
+    pub map: Vec<Real>,
+    /// Cells along x.
+    pub nx: usize,
+    /// Cells along y.
+    pub ny: usize,
+    /// Cell size along y (m): the tank's length over `ny`.
+    pub bin_y: Real,
+    /// The widths along y: extent and span95 of the mass along y as along x, span1d on the crest
+    /// line (the map's largest thickness of each row of y).
+    pub along_y: Widths,
+}
+
+/// Measures the deposit of spheres `(position, radius, mass)` in a tank of length `length` along y,
+/// on bins of `bin` in x and of the nearest divisor of the length in y.
+pub fn deposit3(grains: &[(Vector3, Real, Real)], bin: Real, length: Real) -> Deposit3 {
+    let flat: Vec<(Vector, Real, Real)> = grains
+        .iter()
+        .map(|&(p, r, m)| (Vector::new(p.x, p.z), r, m))
+        .collect();
+    let mut profile = deposit(&flat, bin);
+    let bin = profile.bin_width;
+    let nx = profile.thickness.len();
+    let ny = ((length / bin).round() as usize).clamp(1, MAX_DEPOSIT_BINS);
+    let bin_y = length / ny as Real;
+    let mut map = vec![0.0; nx * ny];
+    if nx > 0 {
+        for &(p, r, _) in grains {
+            let i = (((p.x - profile.x0) / bin) as usize).min(nx - 1);
+            let j = ((p.y / bin_y).floor().max(0.0) as usize).min(ny - 1);
+            map[j * nx + i] = Real::max(map[j * nx + i], p.z + r);
+        }
+    }
+    let mean: Vec<Real> = (0..nx)
+        .map(|i| (0..ny).map(|j| map[j * nx + i]).sum::<Real>() / ny as Real)
+        .collect();
+    profile.widths.span1d = span_at_least(&mean, bin, bin);
+    profile.max_thickness = mean.iter().copied().fold(0.0, Real::max);
+    profile.surface = smoothed_surface(&mean);
+    profile.thickness = mean;
+    let mut along: Vec<(Real, Real)> = grains.iter().map(|g| (g.0.y, g.2)).collect();
+    along.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let total: Real = along.iter().map(|s| s.1).sum();
+    let crest: Vec<Real> = (0..ny)
+        .map(|j| {
+            map[j * nx..(j + 1) * nx]
+                .iter()
+                .copied()
+                .fold(0.0, Real::max)
+        })
+        .collect();
+    let lo = grains
+        .iter()
+        .map(|g| g.0.y - g.1)
+        .fold(Real::INFINITY, Real::min);
+    let hi = grains
+        .iter()
+        .map(|g| g.0.y + g.1)
+        .fold(Real::NEG_INFINITY, Real::max);
+    let along_y = if grains.is_empty() {
+        Widths::default()
+    } else {
+        Widths {
+            extent: hi - lo,
+            span95: mass_quantile(&along, total, 0.975) - mass_quantile(&along, total, 0.025),
+            span1d: span_at_least(&crest, bin_y, bin),
+        }
+    };
+    Deposit3 {
+        profile,
+        map,
+        nx,
+        ny,
+        bin_y,
+        along_y,
     }
 }
 
@@ -284,6 +375,7 @@ pub fn slope(pts: &[(Real, Real)]) -> Option<Real> {
 mod tests {
     use super::*;
     use crate::math::vector;
+    use crate::math::Vector3;
 
     #[test]
     fn widths_of_a_single_layer_of_touching_grains() {
@@ -297,6 +389,49 @@ mod tests {
         // 95 % of 11 equal masses: from the 1st (2.5 % → grain 0) to the 11th (97.5 % → grain 10).
         assert!((d.widths.span95 - 10.0).abs() < 1e-12);
         assert!((d.center - 5.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_3d_deposit_averages_its_profile_along_y() {
+        // A layer of d = 1 spheres on the floor, 11 across (x 0.5 … 10.5) in 4 rows along a tank
+        // 4 long, and a second layer over x 3.5 … 6.5 in rows y = 0.5, 1.5 only (half the length):
+        // the thickness map is 1 or 2; averaged along y, 1.5 over the second layer, 1 elsewhere.
+        let mut g = Vec::new();
+        for j in 0..4 {
+            for k in 0..11 {
+                g.push((
+                    Vector3::new(0.5 + k as Real, 0.5 + j as Real, 0.5),
+                    0.5,
+                    1.0,
+                ));
+            }
+        }
+        for j in 0..2 {
+            for k in 3..7 {
+                g.push((
+                    Vector3::new(0.5 + k as Real, 0.5 + j as Real, 1.5),
+                    0.5,
+                    1.0,
+                ));
+            }
+        }
+        let d = deposit3(&g, 1.0, 4.0);
+        assert_eq!((d.nx, d.ny), (11, 4));
+        assert_eq!(d.bin_y, 1.0);
+        let want: Vec<Real> = (0..11)
+            .map(|k| if (3..7).contains(&k) { 1.5 } else { 1.0 })
+            .collect();
+        assert_eq!(d.profile.thickness, want);
+        assert_eq!(d.map[3], 2.0);
+        assert_eq!(d.map[2 * 11 + 3], 1.0);
+        assert_eq!(d.profile.max_thickness, 1.5);
+        // Across: the widths of the 2D measure on the same centres.
+        assert!((d.profile.widths.extent - 11.0).abs() < 1e-12);
+        assert!((d.profile.widths.span1d - 11.0).abs() < 1e-12);
+        assert_eq!(d.profile.mass.iter().sum::<Real>(), 52.0);
+        // Along y: the spheres span 0 … 4.
+        assert!((d.along_y.extent - 4.0).abs() < 1e-12);
+        assert!((d.along_y.span1d - 4.0).abs() < 1e-12);
     }
 
     #[test]

@@ -674,6 +674,100 @@ pub fn descent(d: &Descent, stem: &Path) -> Result<Vec<PathBuf>, ReportError> {
     svg_and_png!(stem, (1000, 700), |root| draw_descent(root, d))
 }
 
+/// Writes `stem.svg` and `stem.png`: the plan view of a 3D deposit, each cell of its thickness map
+/// coloured by its thickness (0 white, the largest thickness deep blue), x from the release centre
+/// `center` across, y along; returns the files written.
+pub fn deposit_map(
+    d: &crate::analysis::Deposit3,
+    center: Real,
+    title: &str,
+    stem: &Path,
+) -> Result<Vec<PathBuf>, ReportError> {
+    svg_and_png!(stem, (1000 + KEY_WIDTH, 420), |root| draw_map(
+        root, d, center, title
+    ))
+}
+
+fn draw_map<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    d: &crate::analysis::Deposit3,
+    center: Real,
+    title: &str,
+) -> Result<(), String> {
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    let (plot, key) = root.split_horizontally(root.dim_in_pixel().0.saturating_sub(KEY_WIDTH));
+    let p = &d.profile;
+    let cm = |v: Real| v * 100.0;
+    let mut xmax: Real = 0.05;
+    for (k, &t) in p.thickness.iter().enumerate() {
+        if t > 0.0 {
+            xmax = xmax.max((p.x0 + (k as Real + 0.5) * p.bin_width - center).abs());
+        }
+    }
+    let xm = cm(xmax) * 1.05;
+    let length = d.bin_y * d.ny as Real;
+    let tmax = d.map.iter().copied().fold(0.0, Real::max);
+    let tkey = nice_ceiling(tmax.max(1e-4));
+    let mut chart = ChartBuilder::on(&plot)
+        .caption(title, ("sans-serif", 18))
+        .margin(15)
+        .x_label_area_size(40)
+        .y_label_area_size(55)
+        .build_cartesian_2d(-xm..xm, 0.0..cm(length))
+        .map_err(|e| e.to_string())?;
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .x_desc("x - x_c (cm), across the barge")
+        .y_desc("y (cm), along the barge")
+        .draw()
+        .map_err(|e| e.to_string())?;
+    let cells = (0..d.ny).flat_map(|j| (0..d.nx).map(move |i| (i, j)));
+    chart
+        .draw_series(cells.filter_map(|(i, j)| {
+            let t = d.map[j * d.nx + i];
+            (t > 0.0).then(|| {
+                let x = cm(p.x0 + i as Real * p.bin_width - center);
+                let y = cm(j as Real * d.bin_y);
+                Rectangle::new(
+                    [(x, y), (x + cm(p.bin_width), y + cm(d.bin_y))],
+                    speed_colour(t / tkey).filled(),
+                )
+            })
+        }))
+        .map_err(|e| e.to_string())?;
+    let h = key.dim_in_pixel().1 as i32;
+    let (top, bottom) = (45, h - 50);
+    let (bx0, bx1) = (10, 30);
+    let text = ("sans-serif", 13).into_font();
+    key.draw(&Text::new("thickness (mm)", (4, 22), text.clone()))
+        .map_err(|e| e.to_string())?;
+    let n = (bottom - top).max(1);
+    for q in 0..n {
+        let f = 1.0 - q as Real / n as Real;
+        key.draw(&Rectangle::new(
+            [(bx0, top + q), (bx1, top + q + 1)],
+            speed_colour(f).filled(),
+        ))
+        .map_err(|e| e.to_string())?;
+    }
+    key.draw(&Rectangle::new([(bx0, top), (bx1, bottom)], BLACK))
+        .map_err(|e| e.to_string())?;
+    for k in 0..=4 {
+        let f = k as Real / 4.0;
+        let y = bottom - (f * (bottom - top) as Real).round() as i32;
+        key.draw(&PathElement::new(vec![(bx1, y), (bx1 + 5, y)], BLACK))
+            .map_err(|e| e.to_string())?;
+        key.draw(&Text::new(
+            round_label(f * tkey * 1e3),
+            (bx1 + 8, y - 6),
+            text.clone(),
+        ))
+        .map_err(|e| e.to_string())?;
+    }
+    root.present().map_err(|e| e.to_string())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -54,6 +54,10 @@ pub struct Overrides {
     /// wider, at 30 cm by about 10 %; see the README).
     #[arg(long, value_parser = choice::<Exchange>())]
     pub exchange: Option<Exchange>,
+    /// Override the scenario's dimensions: 2 (the paper's plane of disks) or 3 (spheres in a 3D
+    /// flow, in one process; docs/model.md §6).
+    #[arg(long, value_parser = clap::value_parser!(u8).range(2..=3))]
+    pub dimensions: Option<u8>,
 }
 
 /// Loads the scenario named on the command line (or the embedded default) and applies overrides.
@@ -67,6 +71,10 @@ pub fn load_scenario(path: Option<&PathBuf>, o: &Overrides) -> anyhow::Result<Sc
     }
     if let Some(e) = o.exchange {
         s.coupling.exchange = e;
+    }
+    if let Some(d) = o.dimensions {
+        s.dimensions = d;
+        s.validate()?;
     }
     Ok(s)
 }
@@ -130,4 +138,15 @@ pub fn node_command(
         .env("DUMPSIM_NAMESPACE", namespace)
         .env("ROS_DOMAIN_ID", domain.to_string());
     (c, expanded)
+}
+
+/// Refuses a 3D scenario in a command that runs the 2D model only so far (`what` names it).
+pub fn require_2d(s: &Scenario, what: &str) -> anyhow::Result<()> {
+    anyhow::ensure!(
+        s.dimensions == 2,
+        "{what} runs 2D scenarios only so far; scenario {} has dimensions = {} (a 3D dump runs with `dumpsim run`, in one process)",
+        s.name,
+        s.dimensions
+    );
+    Ok(())
 }

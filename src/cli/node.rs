@@ -109,6 +109,7 @@ pub fn node(kind: NodeKind) -> anyhow::Result<()> {
     match kind {
         NodeKind::Dem(a) => {
             let s = load_scenario(a.scenario.as_ref(), &Default::default())?;
+            crate::cli::common::require_2d(&s, "`dumpsim node`")?;
             crate::cli::limits::check(&s, a.max_memory)?;
             let c = config(&a)?;
             tracing::info!(domain = c.domain, namespace = %c.namespace, discovery = ?c.discovery, "DEM node");
@@ -164,6 +165,7 @@ pub fn node(kind: NodeKind) -> anyhow::Result<()> {
         }
         NodeKind::Fluid(a) => {
             let s = load_scenario(a.scenario.as_ref(), &Default::default())?;
+            crate::cli::common::require_2d(&s, "`dumpsim node`")?;
             crate::cli::limits::check(&s, a.max_memory)?;
             let c = config(&a)?;
             tracing::info!(domain = c.domain, namespace = %c.namespace, discovery = ?c.discovery, "fluid node");
@@ -201,6 +203,7 @@ pub fn node(kind: NodeKind) -> anyhow::Result<()> {
         NodeKind::Recorder(r) => {
             let a = &r.node;
             let s = load_scenario(a.scenario.as_ref(), &Default::default())?;
+            crate::cli::common::require_2d(&s, "`dumpsim node`")?;
             let c = config(a)?;
             let path = r
                 .output

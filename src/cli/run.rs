@@ -16,6 +16,7 @@ use serde::Serialize;
 use std::path::PathBuf;
 
 mod launch;
+mod three;
 pub(crate) use launch::node_report;
 
 /// Options of `dumpsim run`.
@@ -296,12 +297,17 @@ pub fn run(mut args: RunArgs) -> anyhow::Result<()> {
     if args.in_process && args.fluid == FluidModel::Still {
         scenario.coupling.mode = CouplingMode::None;
     }
-    crate::cli::limits::check(&scenario, args.max_memory)?;
+    if scenario.dimensions == 2 {
+        crate::cli::limits::check(&scenario, args.max_memory)?;
+    }
     let out = args.out.clone().unwrap_or_else(|| {
         PathBuf::from("runs").join(format!("{}-{}", scenario.name, utc_stamp()))
     });
     std::fs::create_dir_all(&out)
         .with_context(|| format!("cannot create output folder {}", out.display()))?;
+    if scenario.dimensions == 3 {
+        return three::run(&args, &scenario, &out);
+    }
     if !args.in_process {
         let run = launch::launch(&args, &scenario, &out)?;
         let note = format!(

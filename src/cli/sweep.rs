@@ -84,6 +84,7 @@ impl Case {
 
 pub fn sweep(args: SweepArgs) -> anyhow::Result<()> {
     let base = load_scenario(args.scenario.as_ref(), &args.overrides)?;
+    crate::cli::common::require_2d(&base, "`dumpsim sweep`")?;
     anyhow::ensure!(!args.depths.is_empty(), "--depths needs at least one depth");
     anyhow::ensure!(args.seeds >= 1, "--seeds must be at least 1");
     anyhow::ensure!(

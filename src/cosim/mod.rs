@@ -2,6 +2,7 @@
 //! machines without I/O, the two sides, and the in-process driver that runs them (docs/model.md §3).
 
 pub mod driver;
+pub mod dump3;
 pub mod fluid_side;
 pub mod legacy;
 pub mod messages;

@@ -7,6 +7,7 @@
 //! checks it), so the documentation cannot drift from the code.
 
 pub mod barge;
+pub mod barge3;
 pub mod modes;
 pub mod repose;
 pub mod repose3;
@@ -63,6 +64,8 @@ pub enum ScenarioError {
 pub struct Scenario {
     /// Name for output folders.
     pub name: String,
+    /// 2: the paper's plane of disks in a plane flow; 3: spheres in a 3D flow (docs/model.md §6).
+    pub dimensions: u8,
     /// Water and gravity.
     pub water: WaterSection,
     /// Tank width.
@@ -91,6 +94,7 @@ impl Default for Scenario {
     fn default() -> Self {
         Self {
             name: "paper-10cm".into(),
+            dimensions: 2,
             water: WaterSection::default(),
             tank: TankSection::default(),
             barge: BargeSection::default(),
@@ -161,7 +165,11 @@ impl Scenario {
             tangential_damping_ratio: zeta,
             friction: c.friction,
             wall_friction: c.wall_friction,
-            rolling_friction: c.rolling_friction,
+            rolling_friction: if self.dimensions == 3 {
+                c.rolling_friction_3d
+            } else {
+                c.rolling_friction
+            },
             rolling_damping_ratio: c.rolling_damping,
         }
     }

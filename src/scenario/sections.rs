@@ -40,12 +40,31 @@ impl Default for WaterSection {
 pub struct TankSection {
     /// Tank width W (m).
     pub width: Real,
+    /// 3D only: the tank's length L_y along the barge (m).
+    pub length: Real,
+    /// 3D only: what bounds the tank in y.
+    pub sides: Sides,
 }
 
 impl Default for TankSection {
     fn default() -> Self {
-        Self { width: 2.0 }
+        Self {
+            width: 2.0,
+            length: 0.025,
+            sides: Sides::Periodic,
+        }
     }
+}
+
+/// What bounds a 3D tank at y = 0 and y = L_y.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Sides {
+    /// Periodic: a slice of a long barge in a long flume.
+    #[default]
+    Periodic,
+    /// No-slip walls for the water, walls for the grains: a flume of that width.
+    Walls,
 }
 
 /// How the barge bottom opens.
@@ -75,6 +94,8 @@ pub struct BargeSection {
     pub opening_speed: Real,
     /// Height of the barge bottom above the water surface (m); negative when it is submerged.
     pub bottom_height: Real,
+    /// 3D only: the barge's length along y (m), centred in the tank; `None`: it spans the tank.
+    pub length: Option<Real>,
 }
 
 impl Default for BargeSection {
@@ -86,6 +107,7 @@ impl Default for BargeSection {
             opening: Opening::Instant,
             opening_speed: 0.1,
             bottom_height: 0.0,
+            length: None,
         }
     }
 }
@@ -119,6 +141,10 @@ impl Default for GrainSection {
 /// of coarse natural sand (`dumpsim calibrate repose`; README, "Rolling resistance").
 pub const DEFAULT_ROLLING_FRICTION: Real = 0.25;
 
+/// The default rolling friction of spheres: the smallest μ_r whose 3D heap under water stands at
+/// 30–35° (`dumpsim calibrate repose --dimensions 3`: 30.2 ± 0.6° at 0.3, 27.9 ± 0.9° at 0.2).
+pub const DEFAULT_ROLLING_FRICTION_3D: Real = 0.3;
+
 /// Contact law.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -135,8 +161,10 @@ pub struct ContactSection {
     pub restitution: Real,
     /// ζ(e) calibration.
     pub damping_calibration: DampingCalibration,
-    /// Rolling friction μ_r (docs/model.md §1.1b), grain–grain and grain–wall.
+    /// Rolling friction μ_r (docs/model.md §1.1b), grain–grain and grain–wall, of the disks (2D).
     pub rolling_friction: Real,
+    /// Rolling friction μ_r of the spheres (3D), calibrated on the 3D angle of repose.
+    pub rolling_friction_3d: Real,
     /// Damping ratio η_r of the rolling dashpot.
     pub rolling_damping: Real,
 }
@@ -151,6 +179,7 @@ impl Default for ContactSection {
             restitution: 0.3,
             damping_calibration: DampingCalibration::NoTension,
             rolling_friction: DEFAULT_ROLLING_FRICTION,
+            rolling_friction_3d: DEFAULT_ROLLING_FRICTION_3D,
             rolling_damping: 0.3,
         }
     }

@@ -316,7 +316,63 @@ impl Scenario {
                 ),
             )
         })?;
-        barge::check_load_fits(self)?;
+        match self.dimensions {
+            2 => barge::check_load_fits(self)?,
+            3 => {
+                self.validate_3d()?;
+                super::barge3::check_load_fits(self)?;
+            }
+            d => {
+                return Err(invalid(
+                    "dimensions",
+                    d,
+                    "must be 2 (disks in a plane flow) or 3 (spheres in a 3D flow)",
+                ))
+            }
+        }
+        Ok(())
+    }
+
+    /// The keys that only a 3D scenario reads.
+    fn validate_3d(&self) -> Result<(), ScenarioError> {
+        let dmax = self.grains.size.max_diameter();
+        let l = self.tank.length;
+        let cell = self.fluid.cell_size;
+        let least = (2.0 * cell).max(4.0 * 0.5 * dmax + 2.0 * self.dem.skin * dmax);
+        if !(l.is_finite() && l > least) {
+            return Err(invalid(
+                "tank.length",
+                l,
+                format!("a 3D tank must be longer than {least} m: two fluid cells (fluid.cell_size = {cell} m) and, periodic, one image of every pair of spheres"),
+            ));
+        }
+        if let Some(lb) = self.barge.length {
+            if !(lb > dmax && lb <= l) {
+                return Err(invalid(
+                    "barge.length",
+                    lb,
+                    format!("must be longer than the largest grain ({dmax} m) and at most the tank's length tank.length = {l} m; leave it out for a barge spanning the tank"),
+                ));
+            }
+        }
+        if self.barge.opening == super::Opening::Sliding {
+            return Err(invalid(
+                "barge.opening",
+                "\"sliding\"",
+                "a 3D barge opens \"instant\" only so far (the sliding bottom is 2D)",
+            ));
+        }
+        non_negative(
+            "contact.rolling_friction_3d",
+            self.contact.rolling_friction_3d,
+        )?;
+        if self.coupling.exchange != super::Exchange::Serial {
+            return Err(invalid(
+                "coupling.exchange",
+                "\"parallel\"",
+                "a 3D run exchanges \"serial\" only so far",
+            ));
+        }
         Ok(())
     }
 }

@@ -16,6 +16,7 @@ mod default_dump_comes_to_rest_on_a_covered_floor;
 mod default_rolling_friction_gives_natural_sand_repose;
 mod docs_are_self_contained_and_agree;
 mod dump_bad_input_and_blow_up;
+mod dump_in_3d_rests_and_keeps_its_bits;
 mod figures_are_written;
 mod fluid_bad_input_is_refused;
 mod fluid_in_three_dimensions;

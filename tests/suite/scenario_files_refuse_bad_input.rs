@@ -168,3 +168,36 @@ fn a_coupling_interval_longer_than_the_run_is_refused() {
         "{m}"
     );
 }
+
+#[test]
+fn three_dimensional_keys_are_checked() {
+    let m = refused("dimensions = 4\n");
+    assert!(
+        m.contains("dimensions") && m.contains("2") && m.contains("3"),
+        "{m}"
+    );
+    let m = refused("dimensions = 3\n[tank]\nlength = 0.004\n");
+    assert!(
+        m.contains("tank.length") && m.contains("longer than"),
+        "{m}"
+    );
+    let m = refused("dimensions = 3\n[barge]\nlength = 0.03\n");
+    assert!(
+        m.contains("barge.length") && m.contains("tank.length"),
+        "{m}"
+    );
+    let m = refused("dimensions = 3\n[barge]\nopening = \"sliding\"\n");
+    assert!(m.contains("barge.opening") && m.contains("instant"), "{m}");
+    let m = refused("dimensions = 3\n[coupling]\nexchange = \"parallel\"\n");
+    assert!(m.contains("coupling.exchange"), "{m}");
+    let m = refused("dimensions = 3\n[grains]\ncount = 3000\n");
+    assert!(
+        m.contains("grains.count") && m.contains("barge.wall_height"),
+        "{m}"
+    );
+    let m = refused("[tank]\nsides = \"open\"\n");
+    assert!(m.contains("open"), "{m}");
+    // The same keys are ignored in 2D, and the 3D default is valid.
+    assert!(Scenario::from_toml("[barge]\nlength = 0.03\n", "t").is_ok());
+    assert!(Scenario::from_toml("dimensions = 3\n", "t").is_ok());
+}

@@ -199,6 +199,7 @@ pub fn bench(which: BenchWhich) -> anyhow::Result<()> {
             threads,
         } => {
             let s = crate::cli::common::load_scenario(scenario.as_ref(), &overrides)?;
+            crate::cli::common::require_2d(&s, "`dumpsim bench dump`")?;
             let depths = if depths.is_empty() {
                 vec![s.water.depth]
             } else {

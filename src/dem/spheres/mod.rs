@@ -390,6 +390,52 @@ impl SphereWorld {
         h.finish()
     }
 
+    /// Sets the clock to t = 0 and the step count to 0 (after the fill, as in 2D).
+    pub fn reset_clock(&mut self) {
+        self.time = 0.0;
+        self.step = 0;
+    }
+
+    /// The largest overlap (m) of a listed pair or a sphere with a wall; 0 when none overlaps.
+    pub fn max_overlap(&self) -> Real {
+        let g = &self.grains;
+        let p = &self.pairs;
+        let mut worst: Real = 0.0;
+        for i in 0..g.len().min(p.start.len().saturating_sub(1)) {
+            for &j in &p.partner[p.start[i]..p.start[i + 1]] {
+                let j = j as usize;
+                let d = separation(g.position[i], g.position[j], self.params.periodic_y).norm();
+                worst = worst.max(g.radius[i] + g.radius[j] - d);
+            }
+        }
+        for w in &self.walls {
+            for k in 0..g.len() {
+                worst = worst.max(g.radius[k] - w.distance_and_normal(g.position[k]).0);
+            }
+        }
+        worst
+    }
+
+    /// Removes every wall of `role` (the barge bottom at the release) with its contacts' histories;
+    /// the remaining walls keep theirs. Returns how many were removed.
+    pub fn remove_walls(&mut self, role: crate::dem::wall::WallRole) -> usize {
+        let keep: Vec<bool> = self.walls.iter().map(|w| w.role != role).collect();
+        let mut new_index = Vec::with_capacity(keep.len());
+        let mut next = 0u32;
+        for &k in &keep {
+            new_index.push(next);
+            next += k as u32;
+        }
+        let removed = keep.len() - next as usize;
+        self.walls.retain(|w| w.role != role);
+        self.wall_contacts.retain_mut(|c| {
+            let w = c.wall as usize;
+            c.wall = new_index[w];
+            keep[w]
+        });
+        removed
+    }
+
     /// Listed pairs.
     pub fn listed_pairs(&self) -> usize {
         self.pairs.partner.len()

@@ -283,6 +283,17 @@ impl Fluid3 {
         self.step
     }
 
+    /// FNV-1a digest of the state's bits: step, time, every node of u, v, w and ρ (ghosts included).
+    pub fn digest(&self) -> u64 {
+        let mut h = crate::digest::Fnv64::new();
+        h.u64(self.step);
+        h.f64(self.time);
+        for f in self.vel.iter().chain(std::iter::once(&self.rho)) {
+            f.data.iter().for_each(|&x| h.f64(x));
+        }
+        h.finish()
+    }
+
     /// The largest stable step (s).
     pub fn stable_dt(&self) -> Real {
         let mut dt = Real::INFINITY;

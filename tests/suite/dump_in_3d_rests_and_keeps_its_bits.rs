@@ -1,0 +1,110 @@
+//! Contract: a 3D scenario (`dimensions = 3`) runs the barge dump of spheres in a 3D flow to rest:
+//! the load per unit barge length of the 2D scenario, every sphere in the water and on the floor at
+//! the end, the deposit holding the whole load; the same seed gives the same bits, and `dumpsim run`
+//! gives the bits of the library's run.
+
+use dumpsim::cosim::dump3::run_dump3;
+use dumpsim::scenario::barge::EndReason;
+use dumpsim::scenario::Scenario;
+
+/// 60 spheres (15 grains per 3 mm of a 1.2 cm slab) dumped into 4 cm of water, periodic in y.
+const TINY: &str = "name = \"tiny-3d\"\ndimensions = 3\n[water]\ndepth = 0.04\n[tank]\nwidth = 0.3\nlength = 0.012\n[barge]\ncenter = 0.15\n[grains]\ncount = 15\n[run]\nend_time = 2.0\n";
+
+fn tiny(seed: u64) -> Scenario {
+    let mut s = Scenario::from_toml(TINY, "tiny").unwrap();
+    s.grains.seed = seed;
+    s
+}
+
+#[test]
+fn a_3d_dump_rests_on_the_floor_with_its_whole_load_and_repeats_its_bits() {
+    let s = tiny(1);
+    let workers = || dumpsim::threads::workers(Some(1)).unwrap();
+    let a = run_dump3(&s, workers(), &mut |_| {}).unwrap();
+    assert_eq!(a.spheres, 60);
+    assert_eq!(a.ended_by, EndReason::Rest, "t = {}", a.simulated_time);
+    assert_eq!(a.released, 60);
+    assert_eq!(a.cells, [60, 2, 8]);
+    let mass = 60.0 * 2650.0 * dumpsim::math::sphere_volume(0.003);
+    let held: f64 = a.deposit.profile.mass.iter().sum();
+    assert!((held - mass).abs() < 1e-12 * mass, "{held} kg of {mass}");
+    // A layer or two of 3 mm spheres: nothing stands higher than the 2 cm of a heap of 60.
+    let top = a.deposit.map.iter().copied().fold(0.0, f64::max);
+    assert!(top > 0.003 && top < 0.02, "highest cell {top} m");
+    // The deposit lies around the barge, not swept to a tank end.
+    assert!((a.deposit.profile.center - 0.15).abs() < 0.02);
+    let b = run_dump3(&s, workers(), &mut |_| {}).unwrap();
+    assert_eq!((&a.digest, &a.fluid_digest), (&b.digest, &b.fluid_digest));
+    let other = run_dump3(&tiny(2), workers(), &mut |_| {}).unwrap();
+    assert_ne!(a.digest, other.digest, "another seed, another load");
+}
+
+#[test]
+fn dumpsim_run_of_a_3d_scenario_gives_the_library_bits_and_its_figures() {
+    let d = std::env::temp_dir().join(format!("dumpsim-3d-run-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    let f = d.join("tiny.toml");
+    // The 2D file with the dimensions given on the command line.
+    std::fs::write(&f, TINY.replace("dimensions = 3\n", "")).unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_dumpsim"))
+        .args([
+            "run",
+            "--dimensions",
+            "3",
+            "--quiet",
+            "--no-record",
+            "--threads",
+            "2",
+        ])
+        .arg("--scenario")
+        .arg(&f)
+        .arg("--out")
+        .arg(d.join("run"))
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{text}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("run/summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(summary["dimensions"], 3);
+    let lib = run_dump3(
+        &tiny(1),
+        dumpsim::threads::workers(Some(1)).unwrap(),
+        &mut |_| {},
+    )
+    .unwrap();
+    assert_eq!(summary["outcome"]["digest"], lib.digest.as_str());
+    assert_eq!(
+        summary["outcome"]["fluid_digest"],
+        lib.fluid_digest.as_str()
+    );
+    for fig in ["deposit-map.png", "deposit-profile.png", "descent.png"] {
+        assert!(d.join("run").join(fig).is_file(), "{fig} missing:\n{text}");
+    }
+    // A node-only flag is refused with the reason.
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_dumpsim"))
+        .args([
+            "run",
+            "--dimensions",
+            "3",
+            "--namespace",
+            "/x",
+            "--scenario",
+        ])
+        .arg(&f)
+        .arg("--out")
+        .arg(d.join("refused"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("--namespace") && err.contains("one process"),
+        "{err}"
+    );
+}

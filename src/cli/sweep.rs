@@ -34,6 +34,10 @@ pub struct SweepArgs {
     /// its width in grain diameters.
     #[arg(long, value_delimiter = ',')]
     cell_sizes: Vec<f64>,
+    /// 3D only: tank lengths along the barge (m), comma-separated; default the scenario's
+    /// `tank.length`. A spanning barge's load grows with the length (the same load per metre).
+    #[arg(long, value_delimiter = ',')]
+    lengths: Vec<f64>,
     #[command(flatten)]
     overrides: crate::cli::common::Overrides,
     /// Grain seeds per case (the scenario's seed and the next ones): one seed is one sample of a
@@ -57,6 +61,8 @@ struct Case {
     depth: f64,
     load: f64,
     cell: f64,
+    /// The tank's length in y (3D; 0 in 2D).
+    length: f64,
 }
 
 impl Case {
@@ -65,12 +71,17 @@ impl Case {
             depth: s.water.depth,
             load,
             cell: s.fluid.cell_size,
+            length: if s.dimensions == 3 {
+                s.tank.length
+            } else {
+                0.0
+            },
         }
     }
 
-    /// The label of the case in the figure and the run names: the depth, and the load and the cell
-    /// size where they are swept.
-    fn label(&self, loads: bool, cells: bool) -> String {
+    /// The label of the case in the figure and the run names: the depth, and the load, the cell
+    /// size and the tank's length where they are swept.
+    fn label(&self, loads: bool, cells: bool, lengths: bool) -> String {
         let mut l = format!("h = {:.0} cm", self.depth * 100.0);
         if loads {
             l += &format!(", {}× load", self.load);
@@ -78,13 +89,64 @@ impl Case {
         if cells {
             l += &format!(", {} mm cells", self.cell * 1e3);
         }
+        if lengths {
+            l += &format!(", L_y = {} cm", self.length * 100.0);
+        }
         l
+    }
+}
+
+/// What the sweep reads of a run, 2D or 3D, and the run's record for `sweep.json`.
+struct Run {
+    /// The profile across the barge (in 3D averaged along y).
+    deposit: dumpsim::analysis::Deposit,
+    ended_by: EndReason,
+    simulated_time: f64,
+    resting_99: Option<f64>,
+    front_speed: Option<f64>,
+    spheres: Option<usize>,
+}
+
+impl Run {
+    fn from_2d(o: &CoupledOutcome) -> Self {
+        Self {
+            deposit: o.dump.deposit.clone(),
+            ended_by: o.dump.ended_by,
+            simulated_time: o.dump.simulated_time,
+            resting_99: o.dump.resting_99,
+            front_speed: o.dump.front_speed,
+            spheres: None,
+        }
+    }
+
+    fn from_3d(o: &dumpsim::cosim::dump3::Dump3Outcome) -> Self {
+        Self {
+            deposit: o.deposit.profile.clone(),
+            ended_by: o.ended_by,
+            simulated_time: o.simulated_time,
+            resting_99: o.resting_99,
+            front_speed: o.front_speed,
+            spheres: Some(o.spheres),
+        }
     }
 }
 
 pub fn sweep(args: SweepArgs) -> anyhow::Result<()> {
     let base = load_scenario(args.scenario.as_ref(), &args.overrides)?;
-    crate::cli::common::require_2d(&base, "`dumpsim sweep`")?;
+    anyhow::ensure!(
+        base.dimensions == 3 || args.lengths.is_empty(),
+        "--lengths sweeps the tank's length of a 3D scenario: give --dimensions 3 (or a scenario with dimensions = 3)"
+    );
+    anyhow::ensure!(
+        args.lengths.iter().all(|c| c.is_finite() && *c > 0.0),
+        "--lengths takes positive lengths in m, e.g. 0.0125,0.025,0.05"
+    );
+    let lengths = if args.lengths.is_empty() {
+        vec![base.tank.length]
+    } else {
+        args.lengths.clone()
+    };
+    let sweeps_lengths = lengths.len() > 1;
     anyhow::ensure!(!args.depths.is_empty(), "--depths needs at least one depth");
     anyhow::ensure!(args.seeds >= 1, "--seeds must be at least 1");
     anyhow::ensure!(
@@ -105,10 +167,14 @@ pub fn sweep(args: SweepArgs) -> anyhow::Result<()> {
     let mut cases: Vec<Case> = vec![];
     for &d in &args.depths {
         for &f in &args.loads {
-            for &c in &cells {
+            for (&c, &len) in cells
+                .iter()
+                .flat_map(|c| lengths.iter().map(move |l| (c, l)))
+            {
                 let mut s0 = base.clone();
                 s0.water.depth = d;
                 s0.fluid.cell_size = c;
+                s0.tank.length = len;
                 s0.grains.count = ((base.grains.count as f64 * f).round() as usize).max(1);
                 dumpsim::scenario::barge::raise_walls_for_load(&mut s0);
                 let case = Case::of(&s0, f);
@@ -119,13 +185,13 @@ pub fn sweep(args: SweepArgs) -> anyhow::Result<()> {
                     s.name = format!(
                         "{}-{}-seed{}",
                         base.name,
-                        case.label(sweeps_loads, sweeps_cells)
+                        case.label(sweeps_loads, sweeps_cells, sweeps_lengths)
                             .replace([' ', ',', '='], "")
                             .replace('×', "x"),
                         s.grains.seed
                     );
                     s.validate()
-                        .with_context(|| case.label(sweeps_loads, sweeps_cells))?;
+                        .with_context(|| case.label(sweeps_loads, sweeps_cells, sweeps_lengths))?;
                     scenarios.push((case, s));
                 }
             }
@@ -143,24 +209,42 @@ pub fn sweep(args: SweepArgs) -> anyhow::Result<()> {
     pb.set_prefix("sweep");
     let results = parallel(&scenarios, args.jobs, &pb, |(_, s)| {
         let mut clock = WallClock::start();
-        run_coupled(s, &mut Quiet, &mut clock)
-            .map(|o| (o, clock.now()))
-            .map_err(anyhow::Error::from)
+        if s.dimensions == 3 {
+            let one = dumpsim::threads::workers(Some(1))?;
+            dumpsim::cosim::dump3::run_dump3(s, one, &mut |_| {})
+                .map(|o| (Run::from_3d(&o), serde_json::to_value(&o), clock.now()))
+                .map_err(anyhow::Error::from)
+        } else {
+            run_coupled(s, &mut Quiet, &mut clock)
+                .map(|o| {
+                    (
+                        Run::from_2d(&o),
+                        serde_json::to_value(&o.dump.deposit),
+                        clock.now(),
+                    )
+                })
+                .map_err(anyhow::Error::from)
+        }
     })?;
     pb.finish_and_clear();
     let mut rows = vec![];
     for ((case, s), r) in scenarios.iter().zip(results) {
-        let (o, wall) = r.with_context(|| {
+        let (o, record, wall) = r.with_context(|| {
             format!(
                 "run {}, seed {}",
-                case.label(sweeps_loads, sweeps_cells),
+                case.label(sweeps_loads, sweeps_cells, sweeps_lengths),
                 s.grains.seed
             )
         })?;
-        rows.push((*case, s.grains.seed, o, wall, s.grains.count));
+        rows.push((*case, s.grains.seed, o, wall, s.grains.count, record?));
     }
     println!(
-        "dumpsim sweep — coupling {:?}, {} exchange, {} grains × load, {} m cells unless given, one parameter set for every case, {} seeds (mean ± sd)",
+        "dumpsim sweep — {}, coupling {:?}, {} exchange, {} grains × load, {} m cells unless given, one parameter set for every case, {} seeds (mean ± sd)",
+        if base.dimensions == 3 {
+            format!("3D (spheres; {} grains per {} m of barge), tank {} m long in y unless given", base.grains.count, base.fluid.slab_thickness, base.tank.length)
+        } else {
+            "2D".to_string()
+        },
         base.coupling.mode,
         dumpsim::scenario::Choice::name(base.coupling.exchange),
         base.grains.count,
@@ -168,10 +252,11 @@ pub fn sweep(args: SweepArgs) -> anyhow::Result<()> {
         args.seeds
     );
     println!(
-        "{:>7} {:>5} {:>7} | {:>15} {:>15} {:>15} | {:>11} {:>9} | {:>6} {:>13} {:>13} {:>7}",
+        "{:>7} {:>5} {:>7} {:>7} | {:>15} {:>15} {:>15} | {:>11} {:>9} | {:>6} {:>13} {:>13} {:>7}",
         "depth",
         "load",
         "cell",
+        "L_y",
         "extent",
         "span95",
         "span1d",
@@ -189,19 +274,19 @@ pub fn sweep(args: SweepArgs) -> anyhow::Result<()> {
         let d = case.depth;
         let runs: Vec<_> = rows.iter().filter(|r| r.0 == *case).collect();
         let grains = runs.first().map_or(0, |r| r.4);
-        let stat = |f: &dyn Fn(&CoupledOutcome) -> f64| {
+        let stat = |f: &dyn Fn(&Run) -> f64| {
             mean_sd(&runs.iter().map(|r| f(&r.2) * 100.0).collect::<Vec<_>>())
         };
-        let ext = stat(&|o| o.dump.deposit.widths.extent);
-        let s95 = stat(&|o| o.dump.deposit.widths.span95);
-        let s1d = stat(&|o| o.dump.deposit.widths.span1d);
+        let ext = stat(&|o| o.deposit.widths.extent);
+        let s95 = stat(&|o| o.deposit.widths.span95);
+        let s1d = stat(&|o| o.deposit.widths.span1d);
         let rested: Vec<f64> = runs
             .iter()
-            .filter(|r| r.2.dump.ended_by == EndReason::Rest)
-            .map(|r| r.2.dump.simulated_time)
+            .filter(|r| r.2.ended_by == EndReason::Rest)
+            .map(|r| r.2.simulated_time)
             .collect();
         let (tr, trsd) = mean_sd(&rested);
-        let settled: Vec<f64> = runs.iter().filter_map(|r| r.2.dump.resting_99).collect();
+        let settled: Vec<f64> = runs.iter().filter_map(|r| r.2.resting_99).collect();
         let (t99, t99sd) = mean_sd(&settled);
         let paper = dumpsim::analysis::table1_row(d);
         let comp = paper.map_or("-".to_string(), |p| format!("{:.2} cm", p.1 * 100.0));
@@ -211,10 +296,15 @@ pub fn sweep(args: SweepArgs) -> anyhow::Result<()> {
         let pm = |(m, s): (f64, f64)| format!("{m:6.2} ± {s:5.2}");
         let wall: f64 = runs.iter().map(|r| r.3).sum();
         println!(
-            "{:>5.0}cm {:>4}× {:>5.1}mm | {:>15} {:>15} {:>15} | {:>11} {:>9} | {:>2}/{:<3} {:>13} {:>13} {:>5.0} s",
+            "{:>5.0}cm {:>4}× {:>5.1}mm {:>7} | {:>15} {:>15} {:>15} | {:>11} {:>9} | {:>2}/{:<3} {:>13} {:>13} {:>5.0} s",
             d * 100.0,
             case.load,
             case.cell * 1e3,
+            if base.dimensions == 3 {
+                format!("{:.2}cm", case.length * 100.0)
+            } else {
+                "2D".to_string()
+            },
             pm(ext),
             pm(s95),
             pm(s1d),
@@ -237,25 +327,28 @@ pub fn sweep(args: SweepArgs) -> anyhow::Result<()> {
         let cm = |(m, sd): (f64, f64)| serde_json::json!({ "mean": m / 100.0, "sd": sd / 100.0 });
         table.push(serde_json::json!({
             "depth_m": d, "load_factor": case.load, "grains": grains, "cell_size_m": case.cell,
+            "dimensions": base.dimensions, "tank_length_m": (base.dimensions == 3).then_some(case.length),
             "runs": runs.len(), "at_rest": rested.len(),
             "extent_m": cm(ext), "span95_m": cm(s95), "span1d_m": cm(s1d),
             "time_to_rest_s": (!rested.is_empty()).then(|| serde_json::json!({ "mean": tr, "sd": trsd })),
             "resting_99_s": (!settled.is_empty()).then(|| serde_json::json!({ "mean": t99, "sd": t99sd })),
             "paper_computed_m": paper.map(|p| p.1), "paper_measured_m": paper.and_then(|p| p.2),
         }));
-        for (_, seed, o, wall, n) in &runs {
+        for (_, seed, o, wall, n, record) in &runs {
             json.push(serde_json::json!({
-                "depth_m": d, "load_factor": case.load, "grains": n, "cell_size_m": case.cell, "seed": seed, "widths_m": o.dump.deposit.widths,
-                "max_thickness_m": o.dump.deposit.max_thickness,
+                "depth_m": d, "load_factor": case.load, "grains": n, "cell_size_m": case.cell, "seed": seed, "widths_m": o.deposit.widths,
+                "dimensions": base.dimensions, "tank_length_m": (base.dimensions == 3).then_some(case.length), "spheres": o.spheres,
+                "max_thickness_m": o.deposit.max_thickness,
                 "paper_computed_m": paper.map(|p| p.1), "paper_measured_m": paper.and_then(|p| p.2),
-                "simulated_time_s": o.dump.simulated_time, "ended_by": o.dump.ended_by, "wall_time_s": wall,
-                "resting_99_s": o.dump.resting_99,
-                "front_speed_m_per_s": o.dump.front_speed, "deposit": o.dump.deposit,
+                "simulated_time_s": o.simulated_time, "ended_by": o.ended_by, "wall_time_s": wall,
+                "resting_99_s": o.resting_99,
+                "front_speed_m_per_s": o.front_speed,
+                if base.dimensions == 3 { "outcome" } else { "deposit" }: record,
             }));
         }
         panels.push(ProfilePanel {
-            label: case.label(sweeps_loads, sweeps_cells),
-            deposits: runs.iter().map(|r| &r.2.dump.deposit).collect(),
+            label: case.label(sweeps_loads, sweeps_cells, sweeps_lengths),
+            deposits: runs.iter().map(|r| &r.2.deposit).collect(),
             marks: paper
                 .map(|p| {
                     let mut m = vec![("paper computed".to_string(), p.1)];

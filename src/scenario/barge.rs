@@ -142,9 +142,13 @@ pub fn load_column_height(s: &Scenario) -> Real {
 
 /// Raises the barge walls, where the load's column would overtop them, to 1.1 times the column
 /// (rounded up to a whole millimetre): a larger load fills the barge higher, not wider. Returns
-/// whether the walls were raised.
+/// whether the walls were raised. In 3D the column is the one of [`super::barge3`].
 pub fn raise_walls_for_load(s: &mut Scenario) -> bool {
-    let needed = load_column_height(s);
+    let needed = if s.dimensions == 3 {
+        super::barge3::load_column_height(s)
+    } else {
+        load_column_height(s)
+    };
     if needed > s.barge.wall_height {
         s.barge.wall_height = (1.1 * needed * 1e3).ceil() / 1e3;
         true

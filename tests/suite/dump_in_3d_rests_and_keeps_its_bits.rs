@@ -108,3 +108,55 @@ fn dumpsim_run_of_a_3d_scenario_gives_the_library_bits_and_its_figures() {
         "{err}"
     );
 }
+
+#[test]
+fn a_3d_sweep_over_tank_lengths_runs_each_length_with_its_load() {
+    let d = std::env::temp_dir().join(format!("dumpsim-3d-sweep-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    let f = d.join("tiny.toml");
+    std::fs::write(&f, TINY).unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_dumpsim"))
+        .args(["sweep", "--quiet", "--depths", "0.04", "--seeds", "1"])
+        .args(["--lengths", "0.012,0.015"])
+        .arg("--scenario")
+        .arg(&f)
+        .arg("--out")
+        .arg(d.join("out"))
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(text.contains("1.20cm") && text.contains("1.50cm"), "{text}");
+    let runs: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("out/sweep.json")).unwrap()).unwrap();
+    let runs = runs.as_array().unwrap();
+    assert_eq!(runs.len(), 2);
+    for (r, (len, spheres)) in runs.iter().zip([(0.012, 60), (0.015, 75)]) {
+        assert_eq!(r["tank_length_m"].as_f64(), Some(len));
+        assert_eq!(r["spheres"].as_u64(), Some(spheres));
+        let mut s = tiny(1);
+        s.tank.length = len;
+        let o = run_dump3(&s, dumpsim::threads::workers(Some(1)).unwrap(), &mut |_| {}).unwrap();
+        assert_eq!(r["outcome"]["digest"], o.digest.as_str(), "L_y = {len}");
+        assert_eq!(
+            r["widths_m"]["span95"].as_f64().unwrap(),
+            o.deposit.profile.widths.span95
+        );
+    }
+    // A 2D sweep has no length to sweep.
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_dumpsim"))
+        .args(["sweep", "--lengths", "0.02", "--out"])
+        .arg(d.join("refused"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("--dimensions 3"),
+        "{err}"
+    );
+}

@@ -222,6 +222,14 @@ pub struct SphereWorld {
     pairs: PairList,
     /// Wall contacts in (grain, wall) order.
     wall_contacts: Vec<WallContact>,
+    /// The walls within r + skin of each sphere when the lists were last built, ascending, sphere
+    /// i's at `wall_candidates[wall_start[i]..wall_start[i + 1]]`: only these can touch it before
+    /// the next build (it moves less than skin/2 before then, and walls rest).
+    wall_candidates: Vec<u32>,
+    /// Starts into `wall_candidates`, one more than the spheres; empty until the first build.
+    wall_start: Vec<usize>,
+    /// The walls the candidates were found among (a changed wall set rebuilds them).
+    walls_at_build: Vec<Wall3>,
     time: Real,
     step: u64,
     contacts: usize,
@@ -282,6 +290,9 @@ impl SphereWorld {
             params,
             pairs: PairList::default(),
             wall_contacts: Vec::new(),
+            wall_candidates: Vec::new(),
+            wall_start: Vec::new(),
+            walls_at_build: Vec::new(),
             time: 0.0,
             step: 0,
             contacts: 0,
@@ -449,10 +460,37 @@ impl SphereWorld {
         Ok(())
     }
 
+    /// Finds each sphere's wall candidates: the walls closer than its radius plus the skin.
+    fn rebuild_wall_candidates(&mut self) {
+        let g = &self.grains;
+        let reach = self.params.skin;
+        self.wall_candidates.clear();
+        self.wall_start.clear();
+        self.wall_start.push(0);
+        for i in 0..g.len() {
+            for (w, wall) in self.walls.iter().enumerate() {
+                if wall.distance_and_normal(g.position[i]).0 < g.radius[i] + reach {
+                    self.wall_candidates.push(w as u32);
+                }
+            }
+            self.wall_start.push(self.wall_candidates.len());
+        }
+        self.walls_at_build = self.walls.clone();
+    }
+
     /// Advances one step of Δt in still water (or dry).
     pub fn step(&mut self) -> Result<(), DemError> {
         let n = self.grains.len();
-        if self.pairs.stale(n, self.params.skin) {
+        let moving_walls = self.walls.iter().any(|w| w.velocity != Vector3::zeros());
+        let pairs_stale = self.pairs.stale(n, self.params.skin);
+        if pairs_stale
+            || moving_walls
+            || self.wall_start.len() != n + 1
+            || self.walls != self.walls_at_build
+        {
+            self.rebuild_wall_candidates();
+        }
+        if pairs_stale {
             let g = &self.grains;
             self.pairs.rebuild(
                 &g.position,
@@ -639,6 +677,7 @@ impl SphereWorld {
     fn wall_stage(&mut self, law: &Law) -> usize {
         let g = &mut self.grains;
         let walls = &self.walls;
+        let (candidates, wall_start) = (&self.wall_candidates, &self.wall_start);
         let wall_constants = &self.wall_constants;
         let old = std::mem::take(&mut self.wall_contacts);
         let bounds = work::chunk_bounds(g.len(), CHUNK);
@@ -664,7 +703,8 @@ impl SphereWorld {
                     Box::new(move || {
                         let mut kept = mine.iter().peekable();
                         for i in first..last {
-                            for (w, wall) in walls.iter().enumerate() {
+                            for &w in &candidates[wall_start[i]..wall_start[i + 1]] {
+                                let (w, wall) = (w as usize, &walls[w as usize]);
                                 let (dist, n) = wall.distance_and_normal(position[i]);
                                 let ri = radius[i];
                                 // The history of this contact at the last step, if it had one.

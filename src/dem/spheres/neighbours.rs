@@ -23,10 +23,21 @@ pub struct PeriodicY {
 }
 
 impl PeriodicY {
-    /// The minimum image of a separation `dy`.
+    /// The minimum image of a separation `dy`: dy − L round(dy/L). Separations of wrapped
+    /// positions lie within one period, where the rounding is one of three branches (the same bits
+    /// as the rounding, without its call).
     #[inline(always)]
     pub fn image(&self, dy: Real) -> Real {
-        dy - self.length * (dy / self.length).round()
+        let x = dy / self.length;
+        if (0.5..1.5).contains(&x) {
+            dy - self.length
+        } else if x <= -0.5 && x > -1.5 {
+            dy + self.length
+        } else if x.abs() < 0.5 {
+            dy
+        } else {
+            dy - self.length * x.round()
+        }
     }
 
     /// `y` wrapped into the range.

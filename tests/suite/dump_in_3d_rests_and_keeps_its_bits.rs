@@ -1,7 +1,8 @@
 //! Contract: a 3D scenario (`dimensions = 3`) runs the barge dump of spheres in a 3D flow to rest:
 //! the load per unit barge length of the 2D scenario, every sphere in the water and on the floor at
 //! the end, the deposit holding the whole load; the same seed gives the same bits, and `dumpsim run`
-//! gives the bits of the library's run.
+//! gives the bits of the library's run, with its figures (the profile, the plan view, the descent and
+//! vertical sections).
 
 use dumpsim::cosim::dump3::run_dump3;
 use dumpsim::scenario::barge::EndReason;
@@ -84,7 +85,12 @@ fn dumpsim_run_of_a_3d_scenario_gives_the_library_bits_and_its_figures() {
         summary["outcome"]["fluid_digest"],
         lib.fluid_digest.as_str()
     );
-    for fig in ["deposit-map.png", "deposit-profile.png", "descent.png"] {
+    for fig in [
+        "deposit-map.png",
+        "deposit-profile.png",
+        "descent.png",
+        "snapshot-00300ms.png",
+    ] {
         assert!(d.join("run").join(fig).is_file(), "{fig} missing:\n{text}");
     }
     // A node-only flag is refused with the reason.

@@ -65,8 +65,21 @@ pub fn run(args: &RunArgs, scenario: &Scenario, out: &Path) -> anyhow::Result<()
     };
     let workers = dumpsim::threads::workers(args.threads)?;
     let mut dump = Dump3::start(scenario, workers, &mut progress)?;
+    let mut snaps: Vec<f64> = args.snapshots.clone();
+    snaps.sort_by(|a, b| a.total_cmp(b));
+    let mut written = Vec::new();
     let (outcome, stopped) = loop {
-        if let Some(reason) = dump.advance()? {
+        let end = dump.advance()?;
+        let t = dump.time();
+        while snaps.first().is_some_and(|&next| t + 1e-9 >= next) {
+            let next = snaps.remove(0);
+            let stem = out.join(format!("snapshot-{:05}ms", (next * 1000.0).round() as u64));
+            match snapshot(scenario, &dump, t, &stem) {
+                Ok(f) => written.extend(f),
+                Err(e) => tracing::warn!("snapshot at {next} s not written: {e:#}"),
+            }
+        }
+        if let Some(reason) = end {
             break (dump.outcome(reason), false);
         }
         progress(Progress {
@@ -106,7 +119,9 @@ pub fn run(args: &RunArgs, scenario: &Scenario, out: &Path) -> anyhow::Result<()
         .with_context(|| format!("cannot write the scenario into {}", out.display()))?;
     print_summary(&summary);
     println!("summary written to {}", path.display());
-    for f in figures(scenario, &outcome, out) {
+    written.extend(figures(scenario, &outcome, out));
+    written.sort();
+    for f in &written {
         println!("figure written to {}", f.display());
     }
     if stopped {
@@ -117,6 +132,55 @@ pub fn run(args: &RunArgs, scenario: &Scenario, out: &Path) -> anyhow::Result<()
         );
     }
     Ok(())
+}
+
+/// A vertical section at time `t`: every sphere projected on x–z, and the flow (u, w) in the cells
+/// of the tank's middle in y, as the speed under the grains and arrows.
+fn snapshot(s: &Scenario, dump: &Dump3, t: f64, stem: &Path) -> anyhow::Result<Vec<PathBuf>> {
+    let fl = &dump.system.fluid;
+    let g = &dump.system.dem.grains;
+    let grains: Vec<(f64, f64, f64)> = (0..g.len())
+        .map(|i| (g.position[i].x, g.position[i].z, g.radius[i]))
+        .collect();
+    let [nx, ny, nz] = fl.grid.cells;
+    let [dx, _, dz] = fl.grid.size;
+    let half = (1.5 * s.water.depth).max(0.25).min(0.5 * s.tank.width);
+    let (x0, x1) = (s.barge.center - half, s.barge.center + half);
+    let spacing = (s.water.depth / 10.0).min(0.02);
+    let stride = ((spacing / dx).round() as usize).max(1);
+    let (i0, i1) = (
+        ((x0 / dx).floor().max(0.0) as usize).min(nx),
+        ((x1 / dx).ceil().max(0.0) as usize).min(nx),
+    );
+    let j = (ny / 2) as isize;
+    let mut speed = Vec::with_capacity((i1 - i0) * nz);
+    let mut arrows = vec![];
+    for k in 0..nz {
+        for i in i0..i1 {
+            let (ii, kk) = (i as isize, k as isize);
+            let u = 0.5 * (fl.vel[0].at(ii, j, kk) + fl.vel[0].at(ii + 1, j, kk));
+            let w = 0.5 * (fl.vel[2].at(ii, j, kk) + fl.vel[2].at(ii, j, kk + 1));
+            speed.push((u * u + w * w).sqrt());
+            let (x, z) = ((i as f64 + 0.5) * dx, (k as f64 + 0.5) * dz);
+            if i % stride == stride / 2 && k % stride == stride / 2 && (x0..=x1).contains(&x) {
+                arrows.push((x, z, u, w));
+            }
+        }
+    }
+    let snap = dumpsim::report::Snapshot {
+        time: t,
+        grains: &grains,
+        arrows: &arrows,
+        speed: Some(dumpsim::report::SpeedField {
+            origin: (i0 as f64 * dx, 0.0),
+            cell: (dx, dz),
+            nx: i1 - i0,
+            speed: &speed,
+        }),
+        window: (x0, x1, 0.0, s.water.depth + 0.08),
+        depth: s.water.depth,
+    };
+    Ok(dumpsim::report::snapshot(&snap, stem)?)
 }
 
 /// The profile, descent and plan-view figures (a figure that fails is a warning).

@@ -358,6 +358,19 @@ pub fn front_speed(series: &[CloudSample], depth: Real, from: Real, to: Real) ->
     slope(&pts)
 }
 
+/// The cloud's growth rate α = d(b)/d(z_f): the least-squares slope of its half-width b (half the
+/// 5–95 % spread in x) against its front depth z_f over the samples whose front is between `from`
+/// and `to` of the depth. A thermal (a buoyant cloud far from its source) grows linearly with
+/// α ≈ 0.2–0.3 for a round cloud (Scorer 1957; Rahimipour & Wilkinson 1992 for particle clouds).
+pub fn growth_rate(series: &[CloudSample], depth: Real, from: Real, to: Real) -> Option<Real> {
+    let pts: Vec<(Real, Real)> = series
+        .iter()
+        .filter(|s| s.front_depth >= from * depth && s.front_depth <= to * depth)
+        .map(|s| (s.front_depth, 0.5 * s.spread))
+        .collect();
+    slope(&pts)
+}
+
 /// Least-squares slope of y against x; `None` with fewer than three points or no spread in x.
 pub fn slope(pts: &[(Real, Real)]) -> Option<Real> {
     if pts.len() < 3 {
@@ -389,6 +402,27 @@ mod tests {
         // 95 % of 11 equal masses: from the 1st (2.5 % → grain 0) to the 11th (97.5 % → grain 10).
         assert!((d.widths.span95 - 10.0).abs() < 1e-12);
         assert!((d.center - 5.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_cone_growing_at_alpha_has_that_growth_rate() {
+        // Spread 2 (b0 + α z_f) with α = 0.25, sampled as the front sinks 1 m at 0.5 m/s.
+        let series: Vec<CloudSample> = (0..=20)
+            .map(|k| {
+                let z = 0.05 * k as Real;
+                CloudSample {
+                    time: 2.0 * z,
+                    released: 10,
+                    front_depth: z,
+                    spread: 2.0 * (0.02 + 0.25 * z),
+                    kinetic_energy: 0.0,
+                    resting: 0,
+                }
+            })
+            .collect();
+        let a = growth_rate(&series, 1.0, 0.2, 0.8).unwrap();
+        assert!((a - 0.25).abs() < 1e-12, "{a}");
+        assert!((front_speed(&series, 1.0, 0.2, 0.8).unwrap() - 0.5).abs() < 1e-12);
     }
 
     #[test]

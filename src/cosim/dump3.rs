@@ -66,6 +66,9 @@ pub struct Dump3Outcome {
     pub series: Vec<CloudSample>,
     /// Front speed while the front is between 20 % and 80 % of the depth (m/s).
     pub front_speed: Option<Real>,
+    /// The cloud's growth rate α (half-width against front depth, front between 20 % and 80 % of
+    /// the depth; [`analysis::growth_rate`]).
+    pub growth_rate: Option<Real>,
     /// Time from which 99 % of the spheres rest in every later sample (s).
     pub resting_99: Option<Real>,
     /// Single-grain terminal speed of the drag law (m/s).
@@ -207,6 +210,7 @@ impl Dump3 {
             ended_by,
             deposit,
             front_speed: analysis::front_speed(&self.series, s.water.depth, 0.2, 0.8),
+            growth_rate: analysis::growth_rate(&self.series, s.water.depth, 0.2, 0.8),
             resting_99: analysis::resting_from(&self.series, dem.grains.len(), 0.99),
             series: self.series.clone(),
             terminal_speed: s.fluid_force.drag.terminal_speed(

@@ -262,6 +262,12 @@ fn print_summary(s: &Summary3) {
         ),
         None => println!("  front speed       n/a"),
     }
+    match o.growth_rate {
+        Some(a) => println!(
+            "  growth rate       {a:.3} (the cloud's half-width against its front depth, front at 20-80 % of the depth)"
+        ),
+        None => println!("  growth rate       n/a"),
+    }
     match o.resting_99 {
         Some(t) => println!("  99 % at rest      from {t:.2} s"),
         None => println!("  99 % at rest      not by the end"),

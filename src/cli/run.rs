@@ -297,9 +297,7 @@ pub fn run(mut args: RunArgs) -> anyhow::Result<()> {
     if args.in_process && args.fluid == FluidModel::Still {
         scenario.coupling.mode = CouplingMode::None;
     }
-    if scenario.dimensions == 2 {
-        crate::cli::limits::check(&scenario, args.max_memory)?;
-    }
+    crate::cli::limits::check(&scenario, args.max_memory)?;
     let out = args.out.clone().unwrap_or_else(|| {
         PathBuf::from("runs").join(format!("{}-{}", scenario.name, utc_stamp()))
     });

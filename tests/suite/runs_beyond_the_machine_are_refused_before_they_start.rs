@@ -129,3 +129,33 @@ fn a_run_far_beyond_the_default_is_announced_before_it_starts() {
     );
     assert!(err.contains("needs about"), "{err}");
 }
+
+#[test]
+fn a_3d_tank_is_estimated_on_its_cells_in_three_axes_and_refused_beyond_the_limit() {
+    // The default 3D dump: 400 × 5 × 20 cells and 2,500 spheres, about 14 MiB; a tank 4 m long in
+    // y has 160 times its cells and is refused under a 1 GiB limit before anything is written.
+    let s = dumpsim::scenario::Scenario::from_toml("dimensions = 3\n", "3d").unwrap();
+    let r = s.resources();
+    assert_eq!((r.fluid_cells, r.grains), (40_000.0, 2500.0));
+    let mib = r.bytes() / (1024.0 * 1024.0);
+    assert!(mib > 10.0 && mib < 20.0, "{mib} MiB");
+    let f = scenario_with("long3d", "\nlength = 0.025\n", "\nlength = 4.0\n");
+    let text = std::fs::read_to_string(&f)
+        .unwrap()
+        .replace("\ndimensions = 2\n", "\ndimensions = 3\n");
+    std::fs::write(&f, text).unwrap();
+    let out = f.parent().unwrap().join("run");
+    let o = Command::new(EXE)
+        .args(["run", "--no-record", "--max-memory", "1024", "--out"])
+        .arg(&out)
+        .arg("--scenario")
+        .arg(&f)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("needs about") && err.contains("6400000 fluid cells"),
+        "{err}"
+    );
+    assert!(!out.exists(), "nothing is written for a refused run");
+}

@@ -683,9 +683,37 @@ pub fn deposit_map(
     title: &str,
     stem: &Path,
 ) -> Result<Vec<PathBuf>, ReportError> {
-    svg_and_png!(stem, (1000 + KEY_WIDTH, 420), |root| draw_map(
+    let (xr, yr) = map_window(d, center);
+    // True aspect where it fits: the plot's height follows the window's, within 250–900 pixels.
+    let h = ((900.0 * (yr.1 - yr.0) / (xr.1 - xr.0)) as u32).clamp(250, 900) + 90;
+    svg_and_png!(stem, (1000 + KEY_WIDTH, h), |root| draw_map(
         root, d, center, title
     ))
+}
+
+/// The window of a plan view (cm): x from the release centre, ±5 cm at least; y over the cells the
+/// deposit covers with a centimetre either side, within the tank.
+fn map_window(d: &crate::analysis::Deposit3, center: Real) -> ((Real, Real), (Real, Real)) {
+    let p = &d.profile;
+    let mut xmax: Real = 0.05;
+    for (k, &t) in p.thickness.iter().enumerate() {
+        if t > 0.0 {
+            xmax = xmax.max((p.x0 + (k as Real + 0.5) * p.bin_width - center).abs());
+        }
+    }
+    let xm = xmax * 100.0 * 1.05;
+    let length = d.bin_y * d.ny as Real;
+    let rows: Vec<usize> = (0..d.ny)
+        .filter(|&j| d.map[j * d.nx..(j + 1) * d.nx].iter().any(|&t| t > 0.0))
+        .collect();
+    let (lo, hi) = match (rows.first(), rows.last()) {
+        (Some(&a), Some(&b)) => (
+            (a as Real * d.bin_y - 0.01).max(0.0),
+            ((b + 1) as Real * d.bin_y + 0.01).min(length),
+        ),
+        _ => (0.0, length),
+    };
+    ((-xm, xm), (lo * 100.0, hi * 100.0))
 }
 
 fn draw_map<DB: DrawingBackend>(
@@ -698,14 +726,7 @@ fn draw_map<DB: DrawingBackend>(
     let (plot, key) = root.split_horizontally(root.dim_in_pixel().0.saturating_sub(KEY_WIDTH));
     let p = &d.profile;
     let cm = |v: Real| v * 100.0;
-    let mut xmax: Real = 0.05;
-    for (k, &t) in p.thickness.iter().enumerate() {
-        if t > 0.0 {
-            xmax = xmax.max((p.x0 + (k as Real + 0.5) * p.bin_width - center).abs());
-        }
-    }
-    let xm = cm(xmax) * 1.05;
-    let length = d.bin_y * d.ny as Real;
+    let ((xa, xb), (ya, yb)) = map_window(d, center);
     let tmax = d.map.iter().copied().fold(0.0, Real::max);
     let tkey = nice_ceiling(tmax.max(1e-4));
     let mut chart = ChartBuilder::on(&plot)
@@ -713,7 +734,7 @@ fn draw_map<DB: DrawingBackend>(
         .margin(15)
         .x_label_area_size(40)
         .y_label_area_size(55)
-        .build_cartesian_2d(-xm..xm, 0.0..cm(length))
+        .build_cartesian_2d(xa..xb, ya..yb)
         .map_err(|e| e.to_string())?;
     chart
         .configure_mesh()

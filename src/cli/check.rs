@@ -298,6 +298,7 @@ pub fn replay_node(a: ReplayNodeArgs) -> anyhow::Result<()> {
 pub fn check(a: CheckArgs) -> anyhow::Result<()> {
     anyhow::ensure!(a.end_time > 0.0, "--end-time must be positive");
     let mut s = crate::cli::common::load_scenario(a.scenario.as_ref(), &Default::default())?;
+    crate::cli::common::require_2d(&s, "`dumpsim check-fluid-node`")?;
     s.run.end_time = s.run.end_time.min(a.end_time);
     let config = config(
         &a.namespace,

@@ -160,14 +160,24 @@ impl Dump3 {
 
     /// One coupling interval; returns why the run ends, if it does.
     pub fn advance(&mut self) -> Result<Option<EndReason>, Dump3Error> {
+        self.advance_timed(&mut crate::cosim::driver::NoClock)
+            .map(|(end, _)| end)
+    }
+
+    /// [`Dump3::advance`] with its wall time split by `clock` (DEM, fluid, exchange).
+    pub fn advance_timed(
+        &mut self,
+        clock: &mut dyn crate::cosim::driver::Clock,
+    ) -> Result<(Option<EndReason>, crate::cosim::driver::TimeSplit), Dump3Error> {
         let k = self.interval + 1;
-        self.system
-            .interval()
-            .map_err(|source| Dump3Error::Interval {
-                interval: k,
-                time: self.time(),
-                source,
-            })?;
+        let (_, split) =
+            self.system
+                .interval_timed(clock)
+                .map_err(|source| Dump3Error::Interval {
+                    interval: k,
+                    time: self.time(),
+                    source,
+                })?;
         self.interval = k;
         let r = &self.scenario.run;
         let t = self.time();
@@ -186,12 +196,15 @@ impl Dump3 {
         if slow >= analysis::share_of(r.rest_fraction, g.len()) {
             let since = *self.rest_since.get_or_insert(t);
             if t - since >= r.rest_duration - 1e-12 {
-                return Ok(Some(EndReason::Rest));
+                return Ok((Some(EndReason::Rest), split));
             }
         } else {
             self.rest_since = None;
         }
-        Ok((t >= r.end_time - 1e-12).then_some(EndReason::EndTime))
+        Ok((
+            (t >= r.end_time - 1e-12).then_some(EndReason::EndTime),
+            split,
+        ))
     }
 
     /// The outcome so far.

@@ -127,15 +127,45 @@ impl Coupled3 {
 
     /// One coupling interval; returns the spheres' fluid impulses of it (N s).
     pub fn interval(&mut self) -> Result<Vec<Vector3>, Coupled3Error> {
+        self.interval_timed(&mut crate::cosim::driver::NoClock)
+            .map(|(impulse, _)| impulse)
+    }
+
+    /// One coupling interval, its wall time split by `clock` into the DEM's sub-steps, the fluid's
+    /// steps and the exchange (sampling, reaction, deposition).
+    pub fn interval_timed(
+        &mut self,
+        clock: &mut dyn crate::cosim::driver::Clock,
+    ) -> Result<(Vec<Vector3>, crate::cosim::driver::TimeSplit), Coupled3Error> {
+        let mut split = crate::cosim::driver::TimeSplit::default();
+        let t0 = clock.now();
         let samples = self.samples();
         self.dem.set_fluid(Some(samples))?;
+        let t1 = clock.now();
         let n = (self.interval / self.dem.params().dt).round().max(1.0) as u64;
         self.dem.steps(n)?;
+        let t2 = clock.now();
         let impulse = self.dem.take_fluid_impulse();
         let carried = self.dem.take_contact_impulse_z();
+        split.dem = t2 - t1;
         if self.mode == CouplingMode::None {
-            return Ok(impulse);
+            split.coupling = (t1 - t0) + (clock.now() - t2);
+            return Ok((impulse, split));
         }
+        self.react(&impulse, &carried);
+        let t3 = clock.now();
+        let steps = (self.interval / self.fluid.stable_dt()).ceil().max(1.0);
+        let dt = self.interval / steps;
+        for _ in 0..steps as u64 {
+            self.fluid.step(dt)?;
+        }
+        split.fluid = clock.now() - t3;
+        split.coupling = (t1 - t0) + (t3 - t2);
+        Ok((impulse, split))
+    }
+
+    /// Step 3: the spheres' reaction (or, in density mode, their mixture density) onto the fluid.
+    fn react(&mut self, impulse: &[Vector3], carried: &[Real]) {
         let surface = self.surface();
         let g = &self.dem.grains;
         let wet: Vec<usize> = (0..g.len())
@@ -180,12 +210,6 @@ impl Coupled3 {
             };
             set_interior(&mut self.fluid.accel[c], &a);
         }
-        let steps = (self.interval / self.fluid.stable_dt()).ceil().max(1.0);
-        let dt = self.interval / steps;
-        for _ in 0..steps as u64 {
-            self.fluid.step(dt)?;
-        }
-        Ok(impulse)
     }
 
     /// The water's momentum ρw Σ u ΔV over every face node of each component (kg m/s).

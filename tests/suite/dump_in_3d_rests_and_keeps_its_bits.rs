@@ -93,6 +93,26 @@ fn dumpsim_run_of_a_3d_scenario_gives_the_library_bits_and_its_figures() {
     ] {
         assert!(d.join("run").join(fig).is_file(), "{fig} missing:\n{text}");
     }
+    // `bench dump` times the same run: its split and the same digests.
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_dumpsim"))
+        .args([
+            "bench",
+            "dump",
+            "--dimensions",
+            "3",
+            "--threads",
+            "1",
+            "--scenario",
+        ])
+        .arg(&f)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success() && text.contains("split: fill") && text.contains(&lib.digest),
+        "{text}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     // A node-only flag is refused with the reason.
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_dumpsim"))
         .args([

@@ -9,6 +9,59 @@ fn resting_99(t: Option<f64>) -> String {
     t.map_or("-".to_string(), |t| format!("{t:.2} s"))
 }
 
+/// `bench dump --dimensions 3`: the 3D dump in one process per depth, its wall time split into the
+/// fill, the DEM's sub-steps, the fluid's steps and the exchange (sampling, reaction, deposition).
+pub(super) fn bench_dump3(
+    scenario: &dumpsim::scenario::Scenario,
+    depths: &[f64],
+    threads: Option<usize>,
+) -> anyhow::Result<()> {
+    use dumpsim::cosim::driver::{Clock, TimeSplit};
+    let workers = dumpsim::threads::workers(threads)?;
+    for &d in depths {
+        let mut s = scenario.clone();
+        s.water.depth = d;
+        s.validate()?;
+        let mut clock = crate::cli::common::WallClock::start();
+        let mut dump = dumpsim::cosim::dump3::Dump3::start(&s, workers.clone(), &mut |_| {})?;
+        let fill = clock.now();
+        let mut t = TimeSplit::default();
+        let end = loop {
+            let (end, split) = dump.advance_timed(&mut clock)?;
+            t.dem += split.dem;
+            t.fluid += split.fluid;
+            t.coupling += split.coupling;
+            if let Some(e) = end {
+                break e;
+            }
+        };
+        let o = dump.outcome(end);
+        let wall = clock.now();
+        let other = wall - fill - t.dem - t.fluid - t.coupling;
+        let [nx, ny, nz] = o.cells;
+        println!(
+            "dumpsim bench dump --dimensions 3: h = {d} m, {:?} coupling, {} thread(s), {} spheres, {nx} x {ny} x {nz} fluid cells: {:.3} s simulated ({:?}; 99 % at rest from {}) in {wall:.2} s wall, real-time factor {:.4}",
+            s.coupling.mode, workers.count(), o.spheres, o.simulated_time, o.ended_by, resting_99(o.resting_99), o.simulated_time / wall
+        );
+        let pc = |x: f64| 100.0 * x / wall;
+        println!(
+            "  split: fill {fill:.2} s ({:.1} %), DEM {:.2} s ({:.1} %), fluid {:.2} s ({:.1} %), exchange {:.2} s ({:.1} %), other {other:.2} s",
+            pc(fill), t.dem, pc(t.dem), t.fluid, pc(t.fluid), t.coupling, pc(t.coupling)
+        );
+        let fluid_steps = dump.system.fluid.step_count();
+        println!(
+            "  DEM: {} steps of {:.3e} s after the fill, {:.2} M particle-steps/s; fluid: {fluid_steps} steps, {:.3} M cell-steps/s; digests spheres {}, fluid {}",
+            o.steps,
+            o.dt,
+            o.steps as f64 * o.spheres as f64 / t.dem.max(1e-12) / 1e6,
+            fluid_steps as f64 * (nx * ny * nz) as f64 / t.fluid.max(1e-12) / 1e6,
+            o.digest,
+            o.fluid_digest
+        );
+    }
+    Ok(())
+}
+
 pub(super) fn bench_dump(
     scenario: &dumpsim::scenario::Scenario,
     depths: &[f64],

@@ -199,12 +199,18 @@ pub fn bench(which: BenchWhich) -> anyhow::Result<()> {
             threads,
         } => {
             let s = crate::cli::common::load_scenario(scenario.as_ref(), &overrides)?;
-            crate::cli::common::require_2d(&s, "`dumpsim bench dump`")?;
             let depths = if depths.is_empty() {
                 vec![s.water.depth]
             } else {
                 depths
             };
+            if s.dimensions == 3 {
+                anyhow::ensure!(
+                    !nodes,
+                    "--nodes: a 3D dump runs in one process so far (the 3D messages are not defined)"
+                );
+                return dump::bench_dump3(&s, &depths, threads);
+            }
             if nodes {
                 dump::bench_dump_nodes(&s, &depths, threads)
             } else {

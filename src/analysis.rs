@@ -202,8 +202,9 @@ pub struct Deposit3 {
     /// Cell size along y (m): the tank's length over `ny`.
     pub bin_y: Real,
     /// The widths along y: extent and span95 of the mass along y as along x, span1d on the crest
-    /// line (the map's largest thickness of each row of y).
-    pub along_y: Widths,
+    /// line (the map's largest thickness of each row of y); `None` where they mean nothing (a barge
+    /// spanning a periodic tank).
+    pub along_y: Option<Widths>,
 }
 
 /// Measures the deposit of spheres `(position, radius, mass)` in a tank of length `length` along y,
@@ -267,7 +268,7 @@ pub fn deposit3(grains: &[(Vector3, Real, Real)], bin: Real, length: Real) -> De
         nx,
         ny,
         bin_y,
-        along_y,
+        along_y: Some(along_y),
     }
 }
 
@@ -464,8 +465,9 @@ mod tests {
         assert!((d.profile.widths.span1d - 11.0).abs() < 1e-12);
         assert_eq!(d.profile.mass.iter().sum::<Real>(), 52.0);
         // Along y: the spheres span 0 … 4.
-        assert!((d.along_y.extent - 4.0).abs() < 1e-12);
-        assert!((d.along_y.span1d - 4.0).abs() < 1e-12);
+        let along = d.along_y.unwrap();
+        assert!((along.extent - 4.0).abs() < 1e-12);
+        assert!((along.span1d - 4.0).abs() < 1e-12);
     }
 
     #[test]

@@ -343,7 +343,12 @@ pub fn deposit(world: &SphereWorld, s: &Scenario) -> Deposit3 {
         .map(|i| (g.position[i], g.radius[i], g.mass[i]))
         .collect();
     let mean_d = 2.0 * g.radius.iter().sum::<Real>() / g.len().max(1) as Real;
-    analysis::deposit3(&released, mean_d, s.tank.length)
+    let mut d = analysis::deposit3(&released, mean_d, s.tank.length);
+    if s.barge.length.is_none() && s.tank.sides == Sides::Periodic {
+        // A slice of a long barge: along y the deposit is the period.
+        d.along_y = None;
+    }
+    d
 }
 
 #[cfg(test)]
@@ -377,6 +382,9 @@ mod tests {
             let g = &d.world.grains;
             assert_eq!(g.len(), sphere_count(&s));
             assert_eq!(d.world.max_overlap(), 0.0, "{toml}");
+            // Widths along y only where the deposit can end along y.
+            let spans = s.barge.length.is_none() && s.tank.sides == Sides::Periodic;
+            assert_eq!(d.deposit().along_y.is_none(), spans, "{toml}");
             let lb = barge_length(&s);
             let (y0, y1) = (0.5 * (s.tank.length - lb), 0.5 * (s.tank.length + lb));
             for p in &g.position {

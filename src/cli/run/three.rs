@@ -250,6 +250,14 @@ fn print_summary(s: &Summary3) {
         "  deposit span1d    {:.2} cm (on the profile averaged along y)",
         w.span1d * 100.0
     );
+    if let Some(a) = o.deposit.along_y {
+        println!(
+            "  along the barge   extent {:.2} cm, span95 {:.2} cm, span1d {:.2} cm (on the crest line)",
+            a.extent * 100.0,
+            a.span95 * 100.0,
+            a.span1d * 100.0
+        );
+    }
     println!(
         "  deposit height    {:.2} cm (averaged along y); highest cell {:.2} cm",
         o.deposit.profile.max_thickness * 100.0,

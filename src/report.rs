@@ -524,7 +524,7 @@ fn draw_speed_key<DB: DrawingBackend>(
     // The arrow key: what an arrow's length means (an arrow as long as the arrows' spacing on the
     // x axis moves at the top of the colour bar).
     key.draw(&Text::new(
-        format!("arrow {spacing_cm:.0} cm long"),
+        format!("arrow {} cm long", round_label(spacing_cm)),
         (4, h - 50),
         text.clone(),
     ))

@@ -487,19 +487,18 @@ fn draw_snapshot<DB: DrawingBackend>(
     root.present().map_err(|e| e.to_string())
 }
 
-/// The colour bar of a snapshot (0 to `vkey` m/s, in cm/s) and the arrow key below it (an arrow
-/// `spacing_cm` long on the x axis is `akey` m/s).
-fn draw_speed_key<DB: DrawingBackend>(
+/// A colour bar of [`speed_colour`] in `key` under `title`, from pixel row 45 down to `bottom`,
+/// with five ticks labelled from 0 to `top_value` (in the title's unit).
+fn colour_bar<DB: DrawingBackend>(
     key: &DrawingArea<DB, Shift>,
-    vkey: Real,
-    akey: Real,
-    spacing_cm: Real,
+    title: &str,
+    bottom: i32,
+    top_value: Real,
 ) -> Result<(), String> {
-    let h = key.dim_in_pixel().1 as i32;
-    let (top, bottom) = (45, h - 70);
+    let top = 45;
     let (bx0, bx1) = (10, 30);
     let text = ("sans-serif", 13).into_font();
-    key.draw(&Text::new("speed (cm/s)", (4, 22), text.clone()))
+    key.draw(&Text::new(title, (4, 22), text.clone()))
         .map_err(|e| e.to_string())?;
     let n = (bottom - top).max(1);
     for p in 0..n {
@@ -515,12 +514,29 @@ fn draw_speed_key<DB: DrawingBackend>(
     for k in 0..=4 {
         let f = k as Real / 4.0;
         let y = bottom - (f * (bottom - top) as Real).round() as i32;
-        let label = round_label(f * vkey * 100.0);
         key.draw(&PathElement::new(vec![(bx1, y), (bx1 + 5, y)], BLACK))
             .map_err(|e| e.to_string())?;
-        key.draw(&Text::new(label, (bx1 + 8, y - 6), text.clone()))
-            .map_err(|e| e.to_string())?;
+        key.draw(&Text::new(
+            round_label(f * top_value),
+            (bx1 + 8, y - 6),
+            text.clone(),
+        ))
+        .map_err(|e| e.to_string())?;
     }
+    Ok(())
+}
+
+/// The colour bar of a snapshot (0 to `vkey` m/s, in cm/s) and the arrow key below it (an arrow
+/// `spacing_cm` long on the x axis is `akey` m/s).
+fn draw_speed_key<DB: DrawingBackend>(
+    key: &DrawingArea<DB, Shift>,
+    vkey: Real,
+    akey: Real,
+    spacing_cm: Real,
+) -> Result<(), String> {
+    let h = key.dim_in_pixel().1 as i32;
+    let text = ("sans-serif", 13).into_font();
+    colour_bar(key, "speed (cm/s)", h - 70, vkey * 100.0)?;
     // The arrow key: what an arrow's length means (an arrow as long as the arrows' spacing on the
     // x axis moves at the top of the colour bar).
     key.draw(&Text::new(
@@ -758,34 +774,7 @@ fn draw_map<DB: DrawingBackend>(
         }))
         .map_err(|e| e.to_string())?;
     let h = key.dim_in_pixel().1 as i32;
-    let (top, bottom) = (45, h - 50);
-    let (bx0, bx1) = (10, 30);
-    let text = ("sans-serif", 13).into_font();
-    key.draw(&Text::new("thickness (mm)", (4, 22), text.clone()))
-        .map_err(|e| e.to_string())?;
-    let n = (bottom - top).max(1);
-    for q in 0..n {
-        let f = 1.0 - q as Real / n as Real;
-        key.draw(&Rectangle::new(
-            [(bx0, top + q), (bx1, top + q + 1)],
-            speed_colour(f).filled(),
-        ))
-        .map_err(|e| e.to_string())?;
-    }
-    key.draw(&Rectangle::new([(bx0, top), (bx1, bottom)], BLACK))
-        .map_err(|e| e.to_string())?;
-    for k in 0..=4 {
-        let f = k as Real / 4.0;
-        let y = bottom - (f * (bottom - top) as Real).round() as i32;
-        key.draw(&PathElement::new(vec![(bx1, y), (bx1 + 5, y)], BLACK))
-            .map_err(|e| e.to_string())?;
-        key.draw(&Text::new(
-            round_label(f * tkey * 1e3),
-            (bx1 + 8, y - 6),
-            text.clone(),
-        ))
-        .map_err(|e| e.to_string())?;
-    }
+    colour_bar(&key, "thickness (mm)", h - 50, tkey * 1e3)?;
     root.present().map_err(|e| e.to_string())
 }
 

@@ -118,17 +118,6 @@ pub fn draw_snapshot(
     stem: &std::path::Path,
 ) -> anyhow::Result<Vec<PathBuf>> {
     let fl = &fluid.fluid;
-    let half = (1.5 * s.water.depth).max(0.25).min(0.5 * s.tank.width);
-    let (x0, x1) = (s.barge.center - half, s.barge.center + half);
-    // Arrows every 2 cm, closer in shallow water (ten rows over the depth at least).
-    let spacing = (s.water.depth / 10.0).min(0.02);
-    let stride = ((spacing / fl.grid.dx).round() as usize).max(1);
-    // The velocity at the cell centres of the window's columns (face values averaged), once: the
-    // speed map under the grains shows every cell, the arrows every `stride`-th.
-    let (i0, i1) = (
-        ((x0 / fl.grid.dx).floor().max(0.0) as usize).min(fl.grid.nx),
-        ((x1 / fl.grid.dx).ceil().max(0.0) as usize).min(fl.grid.nx),
-    );
     let centre = |i: usize, j: usize| {
         let (ii, jj) = (i as isize, j as isize);
         (
@@ -136,13 +125,46 @@ pub fn draw_snapshot(
             0.5 * (fl.w.at(ii, jj) + fl.w.at(ii, jj + 1)),
         )
     };
-    let mut speed = Vec::with_capacity((i1 - i0) * fl.grid.nz);
+    draw_section(
+        s,
+        grains,
+        (fl.grid.nx, fl.grid.nz),
+        (fl.grid.dx, fl.grid.dz),
+        centre,
+        time,
+        stem,
+    )
+}
+
+/// A vertical section of the tank at `time`: the grains (x, z, r) over the flow of `cells` (nx, nz)
+/// cells of `size` (dx, dz), `centre(i, k)` giving the velocity (u, w) at a cell's centre; the speed
+/// under the grains in every cell of the window, arrows every 2 cm (closer in shallow water, ten
+/// rows over the depth at least).
+pub fn draw_section(
+    s: &Scenario,
+    grains: &[(f64, f64, f64)],
+    cells: (usize, usize),
+    size: (f64, f64),
+    centre: impl Fn(usize, usize) -> (f64, f64),
+    time: f64,
+    stem: &std::path::Path,
+) -> anyhow::Result<Vec<PathBuf>> {
+    let ((nx, nz), (dx, dz)) = (cells, size);
+    let half = (1.5 * s.water.depth).max(0.25).min(0.5 * s.tank.width);
+    let (x0, x1) = (s.barge.center - half, s.barge.center + half);
+    let spacing = (s.water.depth / 10.0).min(0.02);
+    let stride = ((spacing / dx).round() as usize).max(1);
+    let (i0, i1) = (
+        ((x0 / dx).floor().max(0.0) as usize).min(nx),
+        ((x1 / dx).ceil().max(0.0) as usize).min(nx),
+    );
+    let mut speed = Vec::with_capacity((i1 - i0) * nz);
     let mut arrows = vec![];
-    for j in 0..fl.grid.nz {
+    for j in 0..nz {
         for i in i0..i1 {
             let (u, w) = centre(i, j);
             speed.push((u * u + w * w).sqrt());
-            let (x, z) = ((i as f64 + 0.5) * fl.grid.dx, (j as f64 + 0.5) * fl.grid.dz);
+            let (x, z) = ((i as f64 + 0.5) * dx, (j as f64 + 0.5) * dz);
             let on_lattice = i % stride == stride / 2 && j % stride == stride / 2;
             if on_lattice && (x0..=x1).contains(&x) {
                 arrows.push((x, z, u, w));
@@ -154,8 +176,8 @@ pub fn draw_snapshot(
         grains,
         arrows: &arrows,
         speed: Some(SpeedField {
-            origin: (i0 as f64 * fl.grid.dx, 0.0),
-            cell: (fl.grid.dx, fl.grid.dz),
+            origin: (i0 as f64 * dx, 0.0),
+            cell: (dx, dz),
             nx: i1 - i0,
             speed: &speed,
         }),
@@ -165,7 +187,6 @@ pub fn draw_snapshot(
     Ok(dumpsim::report::snapshot(&snap, stem)?)
 }
 
-/// Snapshot times still to draw, and where.
 pub struct Snapshots {
     times: Vec<f64>,
     out: PathBuf,

@@ -17,7 +17,9 @@ use crate::analysis::{self, CloudSample};
 use crate::coupling::{FluidInput, FluidSamples};
 use crate::fluid::FluidError;
 use crate::math::{vector, Real};
-use crate::scenario::barge::{BargeDump, DumpError, DumpOutcome, EndReason, FillReport, Progress};
+use crate::scenario::barge::{
+    BargeDump, DumpError, DumpOutcome, EndReason, FillReport, Progress, RunEnd,
+};
 use crate::scenario::Scenario;
 use serde::{Deserialize, Serialize};
 
@@ -86,7 +88,7 @@ pub struct DemSide {
     /// Interval (s).
     pub interval: Real,
     samples: FluidSamples,
-    rest_since: Option<Real>,
+    end: RunEnd,
     /// Cloud time series.
     pub series: Vec<CloudSample>,
     next_sample: Real,
@@ -112,7 +114,7 @@ impl DemSide {
             substeps,
             interval,
             samples: FluidSamples::still(n, rw),
-            rest_since: None,
+            end: RunEnd::default(),
             series,
             next_sample: 0.0,
             step: 0,
@@ -217,18 +219,11 @@ impl DemSide {
 
     /// After an interval: has the run ended?
     fn check_end(&mut self) -> Option<EndReason> {
-        let r = self.dump.scenario().run.clone();
+        let r = &self.dump.scenario().run;
         let t = self.time_of(self.step);
         let g = &self.dump.world.grains();
-        if g.count_slower_than(r.rest_speed) >= analysis::share_of(r.rest_fraction, g.len()) {
-            let since = *self.rest_since.get_or_insert(t);
-            if t - since >= r.rest_duration - 1e-12 {
-                return Some(EndReason::Rest);
-            }
-        } else {
-            self.rest_since = None;
-        }
-        (t >= r.end_time - 1e-12).then_some(EndReason::EndTime)
+        self.end
+            .check(r, t, g.count_slower_than(r.rest_speed), g.len())
     }
 
     /// The outcome so far.

@@ -14,7 +14,7 @@ use crate::coupling::three::GridCoupling3;
 use crate::fluid::three::{Fluid3, Fluid3Parameters, Grid3, Walls3};
 use crate::fluid::{FluidError, Wall};
 use crate::math::Real;
-use crate::scenario::barge::EndReason;
+use crate::scenario::barge::{EndReason, RunEnd};
 use crate::scenario::barge3::{self, BargeDump3, DumpError, FillReport, Progress};
 use crate::scenario::{Scenario, Sides};
 use crate::work::SharedWorkers;
@@ -116,7 +116,7 @@ pub struct Dump3 {
     fill: FillReport,
     series: Vec<CloudSample>,
     next_sample: Real,
-    rest_since: Option<Real>,
+    end: RunEnd,
     interval: u64,
 }
 
@@ -148,7 +148,7 @@ impl Dump3 {
             fill,
             series,
             next_sample: 0.0,
-            rest_since: None,
+            end: RunEnd::default(),
             interval: 0,
         })
     }
@@ -193,18 +193,7 @@ impl Dump3 {
             .iter()
             .filter(|v| v.norm() < r.rest_speed)
             .count();
-        if slow >= analysis::share_of(r.rest_fraction, g.len()) {
-            let since = *self.rest_since.get_or_insert(t);
-            if t - since >= r.rest_duration - 1e-12 {
-                return Ok((Some(EndReason::Rest), split));
-            }
-        } else {
-            self.rest_since = None;
-        }
-        Ok((
-            (t >= r.end_time - 1e-12).then_some(EndReason::EndTime),
-            split,
-        ))
+        Ok((self.end.check(r, t, slow, g.len()), split))
     }
 
     /// The outcome so far.

@@ -173,6 +173,65 @@ pub fn check_load_fits(s: &Scenario) -> Result<(), ScenarioError> {
     Ok(())
 }
 
+/// The fill's rule, in 2D and 3D: `advance` moves the load on by about a millisecond and says the
+/// time and the largest speed; the load has settled once every grain has been slower than
+/// `fill.rest_speed` for `fill.rest_duration` ([`super::repose::RestWatch`]), and
+/// [`DumpError::FillNotSettled`] is the answer at `fill.max_time`.
+pub(super) fn settle(
+    f: &super::FillSection,
+    progress: &mut dyn FnMut(Progress),
+    mut advance: impl FnMut() -> Result<(Real, Real), DumpError>,
+) -> Result<(), DumpError> {
+    let mut watch = super::repose::RestWatch::new(f.rest_speed, f.rest_duration);
+    loop {
+        let (t, vmax) = advance()?;
+        if watch.rested(t, vmax) {
+            return Ok(());
+        }
+        if t >= f.max_time {
+            return Err(DumpError::FillNotSettled {
+                max_time: f.max_time,
+                speed: vmax,
+                rest_speed: f.rest_speed,
+            });
+        }
+        progress(Progress {
+            phase: "fill",
+            time: t,
+            end: f.max_time,
+        });
+    }
+}
+
+/// The end of a dump, in 2D and 3D (docs/model.md §4): the share `run.rest_fraction` of the grains
+/// slower than `run.rest_speed` for `run.rest_duration`, or `run.end_time`; checked after each
+/// coupling interval.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct RunEnd {
+    since: Option<Real>,
+}
+
+impl RunEnd {
+    /// Why the run ends at time `t` (s) with `slow` of its `grains` below the rest speed, if it does.
+    pub fn check(
+        &mut self,
+        r: &super::RunSection,
+        t: Real,
+        slow: usize,
+        grains: usize,
+    ) -> Option<EndReason> {
+        if slow >= analysis::share_of(r.rest_fraction, grains) {
+            let since = *self.since.get_or_insert(t);
+            if t - since >= r.rest_duration - 1e-12 {
+                return Some(EndReason::Rest);
+            }
+        } else {
+            self.since = None;
+        }
+        (t >= r.end_time - 1e-12).then_some(EndReason::EndTime)
+    }
+}
+
 /// The barge dump: the DEM world and the scenario that built it.
 #[derive(Debug, Clone)]
 pub struct BargeDump {
@@ -270,41 +329,17 @@ impl BargeDump {
 
     /// Lets the rained-in load settle in the closed barge; the clock is reset to 0 afterwards.
     pub fn fill(&mut self, progress: &mut dyn FnMut(Progress)) -> Result<FillReport, DumpError> {
-        let f = self.scenario.fill.clone();
         let every = self.check_every();
-        let mut rest_since: Option<Real> = None;
-        loop {
+        let world = &mut self.world;
+        settle(&self.scenario.fill, progress, || {
             for _ in 0..every {
-                self.world
-                    .step(FluidInput::Still)
-                    .map_err(|e| DumpError::Dem {
-                        phase: "fill",
-                        source: e,
-                    })?;
+                world.step(FluidInput::Still).map_err(|e| DumpError::Dem {
+                    phase: "fill",
+                    source: e,
+                })?;
             }
-            let t = self.world.time();
-            let vmax = self.world.grains().max_speed();
-            if vmax < f.rest_speed {
-                let since = *rest_since.get_or_insert(t);
-                if t - since >= f.rest_duration {
-                    break;
-                }
-            } else {
-                rest_since = None;
-            }
-            if t >= f.max_time {
-                return Err(DumpError::FillNotSettled {
-                    max_time: f.max_time,
-                    speed: vmax,
-                    rest_speed: f.rest_speed,
-                });
-            }
-            progress(Progress {
-                phase: "fill",
-                time: t,
-                end: f.max_time,
-            });
-        }
+            Ok((world.time(), world.grains().max_speed()))
+        })?;
         let g = &self.world.grains();
         let bottom = self.bottom();
         let load_height = (0..g.len())

@@ -228,39 +228,17 @@ impl BargeDump3 {
 
     /// Lets the load settle in the closed barge in still water; the clock is reset to 0 after.
     pub fn fill(&mut self, progress: &mut dyn FnMut(Progress)) -> Result<FillReport, DumpError> {
-        let f = self.scenario.fill.clone();
         let every = ((1e-3 / self.world.params().dt).round() as u64).max(1);
-        let mut rest_since: Option<Real> = None;
         let fill_err = |e| DumpError::Dem {
             phase: "fill",
             source: e,
         };
         self.world.set_fluid(None).map_err(fill_err)?;
-        loop {
-            self.world.steps(every).map_err(fill_err)?;
-            let t = self.world.time();
-            let vmax = self.max_speed();
-            if vmax < f.rest_speed {
-                let since = *rest_since.get_or_insert(t);
-                if t - since >= f.rest_duration {
-                    break;
-                }
-            } else {
-                rest_since = None;
-            }
-            if t >= f.max_time {
-                return Err(DumpError::FillNotSettled {
-                    max_time: f.max_time,
-                    speed: vmax,
-                    rest_speed: f.rest_speed,
-                });
-            }
-            progress(Progress {
-                phase: "fill",
-                time: t,
-                end: f.max_time,
-            });
-        }
+        let world = &mut self.world;
+        super::barge::settle(&self.scenario.fill, progress, || {
+            world.steps(every).map_err(fill_err)?;
+            Ok((world.time(), max_speed(world)))
+        })?;
         let g = &self.world.grains;
         let bottom = self.bottom();
         let load_height = (0..g.len())
@@ -269,7 +247,7 @@ impl BargeDump3 {
             - bottom;
         let report = FillReport {
             settle_time: self.world.time(),
-            max_speed: self.max_speed(),
+            max_speed: max_speed(&self.world),
             max_overlap: self.world.max_overlap(),
             load_height,
         };
@@ -280,16 +258,6 @@ impl BargeDump3 {
     /// Removes the barge bottom (t = 0).
     pub fn release(&mut self) {
         self.world.remove_walls(WallRole::BargeBottom);
-    }
-
-    /// The largest sphere speed (m/s).
-    pub fn max_speed(&self) -> Real {
-        self.world
-            .grains
-            .velocity
-            .iter()
-            .map(|v| v.norm())
-            .fold(0.0, Real::max)
     }
 
     /// The cloud now, as in 2D.
@@ -306,6 +274,16 @@ impl BargeDump3 {
     pub fn into_world(self) -> SphereWorld {
         self.world
     }
+}
+
+/// The largest sphere speed (m/s).
+fn max_speed(world: &SphereWorld) -> Real {
+    world
+        .grains
+        .velocity
+        .iter()
+        .map(|v| v.norm())
+        .fold(0.0, Real::max)
 }
 
 /// The cloud of `world`'s spheres, as in 2D.

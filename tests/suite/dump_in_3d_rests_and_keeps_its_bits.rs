@@ -42,9 +42,7 @@ fn a_3d_dump_rests_on_the_floor_with_its_whole_load_and_repeats_its_bits() {
 
 #[test]
 fn dumpsim_run_of_a_3d_scenario_gives_the_library_bits_and_its_figures() {
-    let d = std::env::temp_dir().join(format!("dumpsim-3d-run-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
+    let d = crate::common::fresh_dir("3d-run");
     let f = d.join("tiny.toml");
     // The 2D file with the dimensions given on the command line.
     std::fs::write(&f, TINY.replace("dimensions = 3\n", "")).unwrap();
@@ -137,9 +135,7 @@ fn dumpsim_run_of_a_3d_scenario_gives_the_library_bits_and_its_figures() {
 
 #[test]
 fn a_3d_sweep_over_tank_lengths_runs_each_length_with_its_load() {
-    let d = std::env::temp_dir().join(format!("dumpsim-3d-sweep-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
+    let d = crate::common::fresh_dir("3d-sweep");
     let f = d.join("tiny.toml");
     std::fs::write(&f, TINY).unwrap();
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_dumpsim"))

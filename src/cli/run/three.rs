@@ -144,43 +144,15 @@ fn snapshot(s: &Scenario, dump: &Dump3, t: f64, stem: &Path) -> anyhow::Result<V
         .collect();
     let [nx, ny, nz] = fl.grid.cells;
     let [dx, _, dz] = fl.grid.size;
-    let half = (1.5 * s.water.depth).max(0.25).min(0.5 * s.tank.width);
-    let (x0, x1) = (s.barge.center - half, s.barge.center + half);
-    let spacing = (s.water.depth / 10.0).min(0.02);
-    let stride = ((spacing / dx).round() as usize).max(1);
-    let (i0, i1) = (
-        ((x0 / dx).floor().max(0.0) as usize).min(nx),
-        ((x1 / dx).ceil().max(0.0) as usize).min(nx),
-    );
     let j = (ny / 2) as isize;
-    let mut speed = Vec::with_capacity((i1 - i0) * nz);
-    let mut arrows = vec![];
-    for k in 0..nz {
-        for i in i0..i1 {
-            let (ii, kk) = (i as isize, k as isize);
-            let u = 0.5 * (fl.vel[0].at(ii, j, kk) + fl.vel[0].at(ii + 1, j, kk));
-            let w = 0.5 * (fl.vel[2].at(ii, j, kk) + fl.vel[2].at(ii, j, kk + 1));
-            speed.push((u * u + w * w).sqrt());
-            let (x, z) = ((i as f64 + 0.5) * dx, (k as f64 + 0.5) * dz);
-            if i % stride == stride / 2 && k % stride == stride / 2 && (x0..=x1).contains(&x) {
-                arrows.push((x, z, u, w));
-            }
-        }
-    }
-    let snap = dumpsim::report::Snapshot {
-        time: t,
-        grains: &grains,
-        arrows: &arrows,
-        speed: Some(dumpsim::report::SpeedField {
-            origin: (i0 as f64 * dx, 0.0),
-            cell: (dx, dz),
-            nx: i1 - i0,
-            speed: &speed,
-        }),
-        window: (x0, x1, 0.0, s.water.depth + 0.08),
-        depth: s.water.depth,
+    let centre = |i: usize, k: usize| {
+        let (ii, kk) = (i as isize, k as isize);
+        (
+            0.5 * (fl.vel[0].at(ii, j, kk) + fl.vel[0].at(ii + 1, j, kk)),
+            0.5 * (fl.vel[2].at(ii, j, kk) + fl.vel[2].at(ii, j, kk + 1)),
+        )
     };
-    Ok(dumpsim::report::snapshot(&snap, stem)?)
+    super::draw_section(s, &grains, (nx, nz), (dx, dz), centre, t, stem)
 }
 
 /// The profile, descent and plan-view figures (a figure that fails is a warning).

@@ -67,6 +67,12 @@ fn main() -> anyhow::Result<()> {
             u: vec![0.0; n],
             w: vec![0.0; n],
             density: vec![rw; n],
+            // A 3D run's samples carry v too.
+            v: if s.dimensions() == 3 {
+                vec![0.0; n]
+            } else {
+                vec![]
+            },
         };
         if defect == "nan" && s.step >= 2 {
             m.u[0] = f64::NAN;

@@ -5,11 +5,13 @@ It implements the contract of msgs/README.md from that page alone:
 * DDS topics `rt<ns>/hello`, `rt<ns>/grain_states`, `rt<ns>/fluid_samples`, `rt<ns>/finish`
   (ROS 2's name mangling of `<ns>/…`), types `dumpsim_msgs::msg::dds_::<Type>_`, reliable,
   volatile, keep-last 32 (512 on grain_states and fluid_samples), XCDR1 (plain CDR) encoding;
-* handshake: publish Hello(role "fluid", version 3, the scenario digest) until the DEM's first
+* handshake: publish Hello(role "fluid", version 4, the scenario digest) until the DEM's first
   grain states arrive; the digest is FNV-1a 64 of the scenario file's bytes;
 * the GrainStates of step k come in parts (grains first .. first + len(x) - 1 of total); still water
   needs no other grain to answer one, so each part is answered by FluidSamples of step k for the same
   grains (same first and total, one entry per grain); a repeated part is answered again the same way;
+* a 3D run's grain states (contract version 4) carry y as well: their samples carry v too, one entry
+  per grain (a 2D run's leave v empty);
 * on Finish: Hello(role "fluid-done"), then exit.
 
 Run it in place of dumpsim's fluid node:
@@ -47,7 +49,7 @@ from cyclonedds.sub import DataReader  # noqa: E402
 from cyclonedds.topic import Topic  # noqa: E402
 from cyclonedds.util import duration  # noqa: E402
 
-CONTRACT_VERSION = 3
+CONTRACT_VERSION = 4
 PARTED_DEPTH = 512  # keep-last depth of grain_states and fluid_samples
 
 
@@ -79,6 +81,12 @@ class GrainStates(IdlStruct, typename="dumpsim_msgs::msg::dds_::GrainStates_"):
     fluid_fx: sequence[float64]
     fluid_fz: sequence[float64]
     contact_fz: sequence[float64]
+    y: sequence[float64]
+    vy: sequence[float64]
+    spin_x: sequence[float64]
+    spin_y: sequence[float64]
+    spin_z: sequence[float64]
+    fluid_fy: sequence[float64]
 
 
 @dataclass
@@ -91,6 +99,7 @@ class FluidSamples(IdlStruct, typename="dumpsim_msgs::msg::dds_::FluidSamples_")
     u: sequence[float64]
     w: sequence[float64]
     density: sequence[float64]
+    v: sequence[float64]
 
 
 @dataclass
@@ -177,8 +186,9 @@ def main() -> int:
             n = len(s.x)  # ids, diameter, density travel only at step 0 (contract version 2)
             ans = answers.get(s.first)
             if ans is None or len(ans.u) != n:  # a repeated part gets the same answer
+                v = [0.0] * n if len(s.y) else []  # v only in a 3D run
                 ans = FluidSamples(CONTRACT_VERSION, s.step, s.time, s.first, s.total,
-                                   [0.0] * n, [0.0] * n, [rho_w] * n)
+                                   [0.0] * n, [0.0] * n, [rho_w] * n, v)
                 answers[s.first] = ans
             samples_out.write(ans)
         if got:

@@ -1,5 +1,5 @@
 # Handshake: each node announces itself before step 0 and waits for its partner's Hello.
-uint32 version          # contract version (3)
+uint32 version          # contract version (4)
 string role             # "dem" or "fluid"
 string scenario         # scenario name
 uint64 scenario_digest  # FNV-1a digest of the scenario text both sides loaded

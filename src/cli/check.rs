@@ -298,7 +298,6 @@ pub fn replay_node(a: ReplayNodeArgs) -> anyhow::Result<()> {
 pub fn check(a: CheckArgs) -> anyhow::Result<()> {
     anyhow::ensure!(a.end_time > 0.0, "--end-time must be positive");
     let mut s = crate::cli::common::load_scenario(a.scenario.as_ref(), &Default::default())?;
-    crate::cli::common::require_2d(&s, "`dumpsim check-fluid-node`")?;
     s.run.end_time = s.run.end_time.min(a.end_time);
     let config = config(
         &a.namespace,
@@ -318,17 +317,31 @@ pub fn check(a: CheckArgs) -> anyhow::Result<()> {
     );
     crate::cli::signals::install();
     let mut watch = Collector::default();
-    let result = dumpsim::nodes::run_dem_node_watched(
-        &s,
-        config.clone(),
-        dumpsim::work::serial(),
-        &mut |_| {},
-        &crate::cli::signals::stop_requested,
-        &mut watch,
-    );
+    let stop = &crate::cli::signals::stop_requested;
+    let result = if s.dimensions == 3 {
+        dumpsim::nodes::run_dem_node3(
+            &s,
+            config.clone(),
+            dumpsim::work::serial(),
+            &mut |_| {},
+            stop,
+            &mut watch,
+        )
+        .map(|o| o.intervals)
+    } else {
+        dumpsim::nodes::run_dem_node_watched(
+            &s,
+            config.clone(),
+            dumpsim::work::serial(),
+            &mut |_| {},
+            stop,
+            &mut watch,
+        )
+        .map(|o| o.intervals)
+    };
     node.stop();
     let err = result.as_ref().err().map(|e| e.to_string());
-    let intervals = result.as_ref().map(|o| o.intervals).ok();
+    let intervals = result.as_ref().ok().copied();
     let w = &watch;
     let points = vec![
         Point {

@@ -139,14 +139,3 @@ pub fn node_command(
         .env("ROS_DOMAIN_ID", domain.to_string());
     (c, expanded)
 }
-
-/// Refuses a 3D scenario in a command that runs the 2D model only so far (`what` names it).
-pub fn require_2d(s: &Scenario, what: &str) -> anyhow::Result<()> {
-    anyhow::ensure!(
-        s.dimensions == 2,
-        "{what} runs 2D scenarios only so far; scenario {} has dimensions = {} (a 3D dump runs with `dumpsim run`, in one process)",
-        s.name,
-        s.dimensions
-    );
-    Ok(())
-}

@@ -109,10 +109,9 @@ pub fn node(kind: NodeKind) -> anyhow::Result<()> {
     match kind {
         NodeKind::Dem(a) => {
             let s = load_scenario(a.scenario.as_ref(), &Default::default())?;
-            crate::cli::common::require_2d(&s, "`dumpsim node`")?;
             crate::cli::limits::check(&s, a.max_memory)?;
             let c = config(&a)?;
-            tracing::info!(domain = c.domain, namespace = %c.namespace, discovery = ?c.discovery, "DEM node");
+            tracing::info!(domain = c.domain, namespace = %c.namespace, discovery = ?c.discovery, dimensions = s.dimensions, "DEM node");
             crate::cli::signals::install();
             // `fill T MAX` while the load settles in the barge, `progress T END` during the dump.
             let (mut last_fill, mut last) = (-1.0, -1.0);
@@ -131,6 +130,9 @@ pub fn node(kind: NodeKind) -> anyhow::Result<()> {
                     println!("progress {} {}", p.time, p.end);
                 }
             };
+            if s.dimensions == 3 {
+                return dem_node3(&a, &s, c, &mut progress);
+            }
             let o = match dumpsim::nodes::run_dem_node(
                 &s,
                 c,
@@ -165,45 +167,47 @@ pub fn node(kind: NodeKind) -> anyhow::Result<()> {
         }
         NodeKind::Fluid(a) => {
             let s = load_scenario(a.scenario.as_ref(), &Default::default())?;
-            crate::cli::common::require_2d(&s, "`dumpsim node`")?;
             crate::cli::limits::check(&s, a.max_memory)?;
             let c = config(&a)?;
-            tracing::info!(domain = c.domain, namespace = %c.namespace, discovery = ?c.discovery, "fluid node");
+            tracing::info!(domain = c.domain, namespace = %c.namespace, discovery = ?c.discovery, dimensions = s.dimensions, "fluid node");
             crate::cli::signals::install();
             let mut snaps = crate::cli::run::Snapshots::new(
                 a.snapshots.clone(),
                 a.out.clone().unwrap_or_else(|| PathBuf::from(".")),
             );
-            let mut observe =
-                |st: &dumpsim::cosim::messages::GrainStates,
-                 f: &dumpsim::cosim::fluid_side::FluidSide| {
-                    let grains = || {
-                        (0..st.len())
-                            .map(|i| (st.x[i], st.z[i], 0.5 * st.diameter[i]))
-                            .collect()
+            let grains = |st: &dumpsim::cosim::messages::GrainStates| {
+                (0..st.len())
+                    .map(|i| (st.x[i], st.z[i], 0.5 * st.diameter[i]))
+                    .collect()
+            };
+            let stop = &crate::cli::signals::stop_requested;
+            let o = if s.dimensions == 3 {
+                let mut observe =
+                    |st: &dumpsim::cosim::messages::GrainStates,
+                     f: &dumpsim::cosim::side3::FluidSide3| {
+                        snaps.due(st.time, &s, || grains(st), f)
                     };
-                    snaps.due(st.time, &s, grains, f);
-                };
-            let o = dumpsim::nodes::run_fluid_node(
-                &s,
-                c,
-                a.model,
-                &mut observe,
-                &crate::cli::signals::stop_requested,
-            )?;
+                dumpsim::nodes::run_fluid_node3(&s, c, a.model, &mut observe, stop)?
+            } else {
+                let mut observe =
+                    |st: &dumpsim::cosim::messages::GrainStates,
+                     f: &dumpsim::cosim::fluid_side::FluidSide| {
+                        snaps.due(st.time, &s, || grains(st), f)
+                    };
+                dumpsim::nodes::run_fluid_node(&s, c, a.model, &mut observe, stop)?
+            };
             for f in &snaps.written {
                 println!("figure written to {}", f.display());
             }
             println!(
                 "fluid node: {} steps answered, {} fluid steps, {:.2} s computing; digest {}",
-                o.steps, o.fluid_steps, o.compute_s, o.fluid_digest
+                o.steps, o.report.fluid_steps, o.compute_s, o.report.fluid_digest
             );
             write(&a.out, "fluid.json", serde_json::to_string_pretty(&o)?)
         }
         NodeKind::Recorder(r) => {
             let a = &r.node;
             let s = load_scenario(a.scenario.as_ref(), &Default::default())?;
-            crate::cli::common::require_2d(&s, "`dumpsim node`")?;
             let c = config(a)?;
             let path = r
                 .output
@@ -272,4 +276,44 @@ pub fn node(kind: NodeKind) -> anyhow::Result<()> {
             )
         }
     }
+}
+
+/// The 3D DEM node: `dem.json` at the end, `dem-partial.json` when stopped during the dump.
+fn dem_node3(
+    a: &NodeArgs,
+    s: &dumpsim::scenario::Scenario,
+    c: TransportConfig,
+    progress: &mut dyn FnMut(dumpsim::scenario::barge::Progress),
+) -> anyhow::Result<()> {
+    let o = match dumpsim::nodes::run_dem_node3(
+        s,
+        c,
+        dumpsim::threads::workers(a.threads)?,
+        progress,
+        &crate::cli::signals::stop_requested,
+        &mut dumpsim::nodes::NoWatch,
+    ) {
+        Ok(o) => o,
+        Err(dumpsim::nodes::NodeError::Stopped3 { step, partial }) => {
+            write(
+                &a.out,
+                "dem-partial.json",
+                serde_json::to_string_pretty(&partial)?,
+            )?;
+            return Err(dumpsim::nodes::NodeError::Stopped3 { step, partial }.into());
+        }
+        Err(e) => return Err(e.into()),
+    };
+    println!(
+        "dem node (3D): {} spheres, {} intervals, {:.3} s simulated, ended by {:?}; span95 {:.2} cm; DEM {:.2} s, waiting for the fluid {:.2} s; digest {}",
+        o.dump.spheres,
+        o.intervals,
+        o.dump.simulated_time,
+        o.dump.ended_by,
+        o.dump.deposit.profile.widths.span95 * 100.0,
+        o.compute_s,
+        o.wait_s,
+        o.dump.digest
+    );
+    write(&a.out, "dem.json", serde_json::to_string_pretty(&o)?)
 }

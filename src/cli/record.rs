@@ -4,8 +4,7 @@
 use crate::cli::replay::RerunTarget;
 use anyhow::Context;
 use clap::Args;
-use dumpsim::cosim::driver::{DemSide, Observer};
-use dumpsim::cosim::fluid_side::FluidSide;
+use dumpsim::cosim::driver::Observer;
 use dumpsim::cosim::messages::{Finish, FluidField, FluidSampleSet, GrainStates};
 use dumpsim::record::{
     source_date_epoch_ns, stamp_ns, Decimation, McapRecorder, RecordError, Recorded,
@@ -131,7 +130,7 @@ impl InProcessRecorder {
     }
 }
 
-impl Observer for InProcessRecorder {
+impl<D, F> Observer<D, F> for InProcessRecorder {
     fn states(&mut self, m: &GrainStates) {
         self.put(Recorded::GrainStates(m.clone()));
     }
@@ -150,10 +149,10 @@ impl Observer for InProcessRecorder {
 }
 
 /// Two observers in turn.
-pub struct Both<'a, A: Observer, B: Observer>(pub &'a mut A, pub &'a mut B);
+pub struct Both<'a, A, B>(pub &'a mut A, pub &'a mut B);
 
-impl<A: Observer, B: Observer> Observer for Both<'_, A, B> {
-    fn interval(&mut self, step: u64, dem: &DemSide, fluid: &FluidSide) {
+impl<D, F, A: Observer<D, F>, B: Observer<D, F>> Observer<D, F> for Both<'_, A, B> {
+    fn interval(&mut self, step: u64, dem: &D, fluid: &F) {
         self.0.interval(step, dem, fluid);
         self.1.interval(step, dem, fluid);
     }

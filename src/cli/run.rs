@@ -109,6 +109,30 @@ impl Watch {
     }
 }
 
+/// A fluid side that can draw a vertical section of the tank with the grains (x, z, r) over it.
+pub trait DrawSection {
+    /// Draws the section at `time` into `stem`.png and .svg.
+    fn draw(
+        &self,
+        s: &Scenario,
+        grains: &[(f64, f64, f64)],
+        time: f64,
+        stem: &std::path::Path,
+    ) -> anyhow::Result<Vec<PathBuf>>;
+}
+
+impl DrawSection for FluidSide {
+    fn draw(
+        &self,
+        s: &Scenario,
+        grains: &[(f64, f64, f64)],
+        time: f64,
+        stem: &std::path::Path,
+    ) -> anyhow::Result<Vec<PathBuf>> {
+        draw_snapshot(s, grains, self, time, stem)
+    }
+}
+
 /// Grains and flow arrows of the current state.
 pub fn draw_snapshot(
     s: &Scenario,
@@ -211,7 +235,7 @@ impl Snapshots {
         t: f64,
         s: &Scenario,
         grains: impl Fn() -> Vec<(f64, f64, f64)>,
-        fluid: &FluidSide,
+        fluid: &dyn DrawSection,
     ) {
         if self.times.first().is_none_or(|&next| t + 1e-9 < next) {
             return;
@@ -225,7 +249,7 @@ impl Snapshots {
             let stem = self
                 .out
                 .join(format!("snapshot-{:05}ms", (next * 1000.0).round() as u64));
-            match draw_snapshot(s, &grains, fluid, t, &stem) {
+            match fluid.draw(s, &grains, t, &stem) {
                 Ok(files) => self.written.extend(files),
                 Err(e) => tracing::warn!("snapshot at {next} s not written: {e:#}"),
             }
@@ -250,6 +274,13 @@ impl Observer for Watch {
     }
 
     fn progress(&mut self, p: Progress) {
+        self.show(p);
+    }
+}
+
+impl Watch {
+    /// Shows the fill's or the dump's progress on the bar.
+    fn show(&mut self, p: Progress) {
         self.bar.set_prefix(p.phase);
         self.bar
             .set_position((p.time / p.end * 1000.0).min(1000.0) as u64);

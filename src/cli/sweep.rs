@@ -211,9 +211,14 @@ pub fn sweep(args: SweepArgs) -> anyhow::Result<()> {
         let mut clock = WallClock::start();
         if s.dimensions == 3 {
             let one = dumpsim::threads::workers(Some(1))?;
-            dumpsim::cosim::dump3::run_dump3(s, one, &mut |_| {})
-                .map(|o| (Run::from_3d(&o), serde_json::to_value(&o), clock.now()))
-                .map_err(anyhow::Error::from)
+            dumpsim::cosim::dump3::run_dump3(
+                s,
+                one,
+                &mut dumpsim::cosim::driver::Quiet,
+                &mut dumpsim::cosim::driver::NoClock,
+            )
+            .map(|o| (Run::from_3d(&o), serde_json::to_value(&o), clock.now()))
+            .map_err(anyhow::Error::from)
         } else {
             run_coupled(s, &mut Quiet, &mut clock)
                 .map(|o| {

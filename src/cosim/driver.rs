@@ -78,6 +78,58 @@ pub struct TimeSplit {
     pub coupling: f64,
 }
 
+/// The DEM side of the lockstep as the driver and the DEM node see it, in 2D ([`DemSide`]) or 3D
+/// ([`super::side3::DemSide3`]): the same commands of [`DemEndpoint`], the same messages.
+pub trait DemPart {
+    /// The dimensions of the run (2 or 3): what its grain states and samples carry.
+    const DIMENSIONS: u8;
+    /// Carries out one command of the DEM endpoint.
+    fn execute(
+        &mut self,
+        command: DemCommand,
+        endpoint: &mut DemEndpoint,
+    ) -> Result<DemDone, DumpError>;
+    /// Takes the fluid samples the endpoint admitted; the next `Advance` holds them fixed.
+    fn receive(&mut self, samples: &FluidSampleSet) -> Result<(), DumpError>;
+    /// Simulated time at coupling step `k` (s).
+    fn time_of(&self, k: u64) -> Real;
+    /// Grains in the load.
+    fn grains(&self) -> usize;
+    /// DEM sub-steps per coupling interval.
+    fn substeps(&self) -> u64;
+}
+
+/// The fluid side of the lockstep as the driver and the fluid node see it, in 2D ([`FluidSide`])
+/// or 3D ([`super::side3::FluidSide3`]).
+pub trait FluidPart {
+    /// Carries out one command of the fluid endpoint on the grain states it was issued for;
+    /// returns the samples to publish for `PublishSamples`.
+    fn execute(
+        &mut self,
+        command: FluidCommand,
+        states: &GrainStates,
+    ) -> Result<Option<FluidSampleSet>, FluidError>;
+    /// The current field as a message (for recording and viewing).
+    fn field(&mut self, step: u64, time: Real) -> super::messages::FluidField;
+    /// What the fluid did: steps, solver iterations, grid, digest.
+    fn report(&self) -> FluidReport;
+}
+
+/// What a fluid side reports at the end of a run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FluidReport {
+    /// Fluid steps taken.
+    pub fluid_steps: u64,
+    /// Mean pressure-solver iterations per fluid step (0 for a direct solver).
+    pub mean_pressure_iterations: f64,
+    /// Cells along each axis (x, z in 2D; x, y, z in 3D).
+    pub cells: Vec<usize>,
+    /// Cells where φ was clipped at the last deposition.
+    pub clipped_cells: usize,
+    /// Digest of the final fluid fields.
+    pub fluid_digest: String,
+}
+
 /// The DEM side of the coupling.
 #[derive(Debug, Clone)]
 pub struct DemSide {
@@ -148,6 +200,7 @@ impl DemSide {
             fluid_fx: imp.iter().map(|f| f.x * inv).collect(),
             fluid_fz: imp.iter().map(|f| f.y * inv).collect(),
             contact_fz: cimp.iter().map(|f| f * inv).collect(),
+            ..GrainStates::default()
         }
     }
 
@@ -306,9 +359,11 @@ pub struct CoupledOutcome {
 }
 
 /// Observer of a running coupled dump (progress bars, snapshots); called after every interval.
-pub trait Observer {
+/// `D` and `F` are the sides it sees: 2D by default, [`super::side3::DemSide3`] and
+/// [`super::side3::FluidSide3`] in 3D.
+pub trait Observer<D = DemSide, F = FluidSide> {
     /// After the interval that ended at `step`.
-    fn interval(&mut self, _step: u64, _dem: &DemSide, _fluid: &FluidSide) {}
+    fn interval(&mut self, _step: u64, _dem: &D, _fluid: &F) {}
     /// Progress of the fill and the dump.
     fn progress(&mut self, _p: Progress) {}
     /// The grain states of a step, as the DEM sends them.
@@ -333,7 +388,7 @@ pub trait Observer {
 /// Observes nothing.
 #[derive(Debug, Default)]
 pub struct Quiet;
-impl Observer for Quiet {}
+impl<D, F> Observer<D, F> for Quiet {}
 
 /// Digest of the fluid state.
 pub fn fluid_digest(f: &FluidSide) -> String {
@@ -391,7 +446,56 @@ pub fn run_released_on(
     let s = &dump.scenario().clone();
     let mut dem = DemSide::new(dump, s.coupling.interval)?;
     let mut fluid = FluidSide::from_scenario(s)?;
-    let n = dem.dump.world.grains().len();
+    let run = drive(&mut dem, &mut fluid, s, obs, clock);
+    let (nx, nz) = (fluid.fluid.grid.nx, fluid.fluid.grid.nz);
+    let outcome = CoupledOutcome {
+        fill,
+        dump: dem.outcome(run.ended),
+        mode: s.coupling.mode,
+        intervals: dem.step,
+        substeps: dem.substeps,
+        fluid_steps: fluid.fluid_steps,
+        mean_pressure_iterations: if fluid.fluid_steps > 0 {
+            fluid.pressure_iterations as f64 / fluid.fluid_steps as f64
+        } else {
+            0.0
+        },
+        fluid_cells: (nx, nz),
+        clipped_cells: fluid.clipped,
+        fluid_digest: fluid_digest(&fluid),
+        time: run.split,
+    };
+    match run.result {
+        Ok(()) => Ok(outcome),
+        Err(e) => Err(CoupledError::Stopped {
+            source: Box::new(e),
+            partial: Box::new(outcome),
+        }),
+    }
+}
+
+/// How [`drive`] ended.
+#[derive(Debug)]
+pub struct Driven {
+    /// `Err` when a side failed or the observer stopped the run.
+    pub result: Result<(), CoupledError>,
+    /// Why the run ended (`Failed` when `result` is an error).
+    pub ended: EndReason,
+    /// Wall time by side.
+    pub split: TimeSplit,
+}
+
+/// Feeds a DEM side and a fluid side through the protocol endpoints of [`super::protocol`] exactly
+/// as the DDS nodes do, in 2D or 3D, until the DEM decides the end (or a side fails, or `obs`
+/// asks to stop).
+pub fn drive<D: DemPart, F: FluidPart>(
+    dem: &mut D,
+    fluid: &mut F,
+    s: &Scenario,
+    obs: &mut dyn Observer<D, F>,
+    clock: &mut dyn Clock,
+) -> Driven {
+    let n = dem.grains();
     let mut de = DemEndpoint::new();
     let mut fe = FluidEndpoint::new(s.coupling.exchange);
     let mut split = TimeSplit::default();
@@ -410,7 +514,7 @@ pub fn run_released_on(
                 for c in cmds {
                     let advancing = matches!(c, DemCommand::Advance(_));
                     if let DemCommand::CheckEnd(k) = c {
-                        obs.interval(k, &dem, &fluid);
+                        obs.interval(k, dem, fluid);
                         obs.progress(Progress {
                             phase: "dump",
                             time: dem.time_of(k),
@@ -450,7 +554,10 @@ pub fn run_released_on(
             }
             // Fluid side.
             if let Some(states) = to_fluid.take() {
-                match fe.on_states(states.step, || states.validate())? {
+                match fe.on_states(states.step, || {
+                    states.validate()?;
+                    states.check_dimensions(D::DIMENSIONS)
+                })? {
                     Outcome::Duplicate(_) => {}
                     Outcome::Run(cmds) => {
                         for c in cmds {
@@ -484,10 +591,10 @@ pub fn run_released_on(
             let Some(samples) = to_dem.as_ref() else {
                 break;
             };
-            match de.on_samples(samples.step, || samples.validate(n))? {
+            match de.on_samples(samples.step, || samples.validate(n, D::DIMENSIONS))? {
                 Outcome::Duplicate(_) => to_dem = None,
                 Outcome::Run(cmds) => {
-                    dem.receive(samples);
+                    dem.receive(samples)?;
                     to_dem = None;
                     pending = cmds;
                 }
@@ -500,29 +607,59 @@ pub fn run_released_on(
         ended = EndReason::Failed;
     }
     split.coupling += clock.now() - t0;
-    let (nx, nz) = (fluid.fluid.grid.nx, fluid.fluid.grid.nz);
-    let outcome = CoupledOutcome {
-        fill,
-        dump: dem.outcome(ended),
-        mode: s.coupling.mode,
-        intervals: dem.step,
-        substeps: dem.substeps,
-        fluid_steps: fluid.fluid_steps,
-        mean_pressure_iterations: if fluid.fluid_steps > 0 {
-            fluid.pressure_iterations as f64 / fluid.fluid_steps as f64
-        } else {
-            0.0
-        },
-        fluid_cells: (nx, nz),
-        clipped_cells: fluid.clipped,
-        fluid_digest: fluid_digest(&fluid),
-        time: split,
-    };
-    match result {
-        Ok(()) => Ok(outcome),
-        Err(e) => Err(CoupledError::Stopped {
-            source: Box::new(e),
-            partial: Box::new(outcome),
-        }),
+    Driven {
+        result,
+        ended,
+        split,
+    }
+}
+
+impl DemPart for DemSide {
+    const DIMENSIONS: u8 = 2;
+    fn execute(
+        &mut self,
+        command: DemCommand,
+        endpoint: &mut DemEndpoint,
+    ) -> Result<DemDone, DumpError> {
+        DemSide::execute(self, command, endpoint)
+    }
+    fn receive(&mut self, samples: &FluidSampleSet) -> Result<(), DumpError> {
+        DemSide::receive(self, samples);
+        Ok(())
+    }
+    fn time_of(&self, k: u64) -> Real {
+        DemSide::time_of(self, k)
+    }
+    fn grains(&self) -> usize {
+        self.dump.world.grains().len()
+    }
+    fn substeps(&self) -> u64 {
+        self.substeps
+    }
+}
+
+impl FluidPart for FluidSide {
+    fn execute(
+        &mut self,
+        command: FluidCommand,
+        states: &GrainStates,
+    ) -> Result<Option<FluidSampleSet>, FluidError> {
+        FluidSide::execute(self, command, states)
+    }
+    fn field(&mut self, step: u64, time: Real) -> super::messages::FluidField {
+        FluidSide::field(self, step, time)
+    }
+    fn report(&self) -> FluidReport {
+        FluidReport {
+            fluid_steps: self.fluid_steps,
+            mean_pressure_iterations: if self.fluid_steps > 0 {
+                self.pressure_iterations as f64 / self.fluid_steps as f64
+            } else {
+                0.0
+            },
+            cells: vec![self.fluid.grid.nx, self.fluid.grid.nz],
+            clipped_cells: self.clipped,
+            fluid_digest: fluid_digest(self),
+        }
     }
 }

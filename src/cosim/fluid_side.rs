@@ -226,6 +226,7 @@ impl FluidSide {
             w: f.w.interior(),
             pressure: f.psi.iter().map(|p| p * rw).collect(),
             density: f.rho.interior(),
+            ..Default::default()
         }
     }
 
@@ -242,6 +243,7 @@ impl FluidSide {
             u: vec![0.0; n],
             w: vec![0.0; n],
             density: vec![rw; n],
+            v: vec![],
         };
         if self.mode == CouplingMode::None {
             return out;

@@ -24,11 +24,15 @@
 use super::wire::{wire_message, CdrField, CdrReader, CdrWriter, WireError};
 use crate::math::Real;
 
-pub use super::legacy::{decode_fluid_samples, decode_grain_states};
+pub use super::legacy::{decode_fluid_field, decode_fluid_samples, decode_grain_states};
 pub use super::parts::{Assembler, Parted, ASSEMBLING_STEPS};
 
 /// Version of the exchange contract; a peer speaking another one is refused.
-pub const CONTRACT_VERSION: u32 = 3;
+pub const CONTRACT_VERSION: u32 = 4;
+
+/// The most spheres in one part of a 3D step (contract version 4): 600 spheres of the 104 bytes
+/// a sphere after step 0 (13 arrays) are 62.4 kB, one UDP datagram on loopback as in 2D.
+pub const PART_GRAINS_3D: usize = 600;
 
 /// The most grains in one part of a step's grain states or fluid samples (contract version 3):
 /// 900 grains of 64 bytes (the grain states after step 0) are 57.6 kB, under the 64 kB of one UDP
@@ -72,6 +76,19 @@ wire_message! {
         /// Vertical contact force on each grain averaged over the interval that ended (N): how much of
         /// its weight rests on other grains and walls.
         pub contact_fz: Vec<Real>,
+        /// Centre y (m), 3D runs only (contract version 4; empty in 2D).
+        pub y: Vec<Real>,
+        /// Velocity y (m/s), 3D only.
+        pub vy: Vec<Real>,
+        /// Angular velocity vector, x component (rad/s, right-handed), 3D only (`omega` is then
+        /// empty).
+        pub spin_x: Vec<Real>,
+        /// Same, y component, 3D only.
+        pub spin_y: Vec<Real>,
+        /// Same, z component, 3D only.
+        pub spin_z: Vec<Real>,
+        /// Fluid force on each grain averaged over the interval that ended, y (N), 3D only.
+        pub fluid_fy: Vec<Real>,
     }
 }
 
@@ -95,6 +112,8 @@ wire_message! {
         pub w: Vec<Real>,
         /// Mixture density at each grain (kg/m³).
         pub density: Vec<Real>,
+        /// Fluid velocity y at each grain (m/s), 3D only (contract version 4; empty in 2D).
+        pub v: Vec<Real>,
     }
 }
 
@@ -102,6 +121,9 @@ wire_message! {
     /// The fluid field on the MAC grid (`dumpsim_msgs/msg/FluidField`), published at a lower rate for
     /// recording and viewing: u on vertical faces ((nx+1)·nz), w on horizontal faces (nx·(nz+1)),
     /// pressure and mixture density at cell centres (nx·nz), all row-major with x fastest.
+    /// In 3D (contract version 4, `ny` > 0) every array runs x fastest, then y, then z:
+    /// u (nx+1)·ny·nz, v nx·ny_v·nz (ny_v = ny when y is periodic, ny + 1
+    /// between side walls), w nx·ny·(nz+1), pressure and density nx·ny·nz.
     #[derive(Debug, Clone, PartialEq, Default, serde::Serialize, serde::Deserialize)]
     pub struct FluidField: "dumpsim_msgs/msg/FluidField" {
         /// Contract version.
@@ -126,6 +148,14 @@ wire_message! {
         pub pressure: Vec<Real>,
         /// Mixture density (kg/m³).
         pub density: Vec<Real>,
+        /// Cells along y; 0 for a 2D field (contract version 4).
+        pub ny: u32,
+        /// Cell length along y (m); 0 in 2D.
+        pub dy: Real,
+        /// Whether the field is periodic in y (3D): then v has ny planes, else ny + 1.
+        pub periodic_y: u8,
+        /// Velocity y on v faces (m/s), 3D only.
+        pub v: Vec<Real>,
     }
 }
 
@@ -347,6 +377,16 @@ pub enum MessageError {
         /// Its grains.
         count: usize,
     },
+    /// Grain states of a 2D run in a 3D one, or the other way round.
+    #[error("step {step}: {got}D grain states in a {expected}D run (the scenarios' `dimensions` differ)")]
+    Dimensions {
+        /// Coupling step of the message.
+        step: u64,
+        /// The run's dimensions.
+        expected: u8,
+        /// The message's.
+        got: u8,
+    },
     /// A non-finite value.
     #[error("step {step}: non-finite `{field}` at index {index}")]
     NonFinite {
@@ -435,23 +475,86 @@ impl GrainStates {
 
     /// The same message with empty ids, diameters and densities.
     pub fn without_statics(&self) -> GrainStates {
-        GrainStates {
-            version: self.version,
-            step: self.step,
-            time: self.time,
-            first: self.first,
-            total: self.total,
-            ids: vec![],
-            x: self.x.clone(),
-            z: self.z.clone(),
-            vx: self.vx.clone(),
-            vz: self.vz.clone(),
-            omega: self.omega.clone(),
-            diameter: vec![],
-            density: vec![],
-            fluid_fx: self.fluid_fx.clone(),
-            fluid_fz: self.fluid_fz.clone(),
-            contact_fz: self.contact_fz.clone(),
+        let mut m = self.clone();
+        m.ids = vec![];
+        m.diameter = vec![];
+        m.density = vec![];
+        m
+    }
+
+    /// Every `float64[]` array of the message, in `.msg` order (the per-grain ones and the statics).
+    pub fn arrays(&self) -> [&Vec<Real>; 16] {
+        [
+            &self.x,
+            &self.z,
+            &self.vx,
+            &self.vz,
+            &self.omega,
+            &self.diameter,
+            &self.density,
+            &self.fluid_fx,
+            &self.fluid_fz,
+            &self.contact_fz,
+            &self.y,
+            &self.vy,
+            &self.spin_x,
+            &self.spin_y,
+            &self.spin_z,
+            &self.fluid_fy,
+        ]
+    }
+
+    /// [`GrainStates::arrays`], mutable.
+    pub fn arrays_mut(&mut self) -> [&mut Vec<Real>; 16] {
+        [
+            &mut self.x,
+            &mut self.z,
+            &mut self.vx,
+            &mut self.vz,
+            &mut self.omega,
+            &mut self.diameter,
+            &mut self.density,
+            &mut self.fluid_fx,
+            &mut self.fluid_fz,
+            &mut self.contact_fz,
+            &mut self.y,
+            &mut self.vy,
+            &mut self.spin_x,
+            &mut self.spin_y,
+            &mut self.spin_z,
+            &mut self.fluid_fy,
+        ]
+    }
+
+    /// 3 when the message carries the 3D arrays (`y` filled), 2 otherwise.
+    pub fn dimensions(&self) -> u8 {
+        if self.y.is_empty() {
+            2
+        } else {
+            3
+        }
+    }
+
+    /// Refuses grain states of the other dimension than the run's `dims` (a message without
+    /// grains fits both).
+    pub fn check_dimensions(&self, dims: u8) -> Result<(), MessageError> {
+        if !self.x.is_empty() && self.dimensions() != dims {
+            return Err(MessageError::Dimensions {
+                step: self.step,
+                expected: dims,
+                got: self.dimensions(),
+            });
+        }
+        Ok(())
+    }
+
+    /// The most grains in one part of this message as it travels with parts (contract versions 3
+    /// and 4): [`PART_GRAINS`] in 2D, [`PART_GRAINS_3D`] in 3D.
+    pub fn part_size(&self) -> usize {
+        if self.dimensions() == 3 {
+            PART_GRAINS_3D
+        } else {
+            PART_GRAINS
         }
     }
 
@@ -531,6 +634,8 @@ impl GrainStates {
             &[("diameter", &self.diameter), ("density", &self.density)],
         )
         .and_then(|()| {
+            let three = !self.y.is_empty();
+            let (n2, n3) = if three { (0, n) } else { (n, 0) };
             check_arrays(
                 self.step,
                 n,
@@ -539,10 +644,22 @@ impl GrainStates {
                     ("z", &self.z),
                     ("vx", &self.vx),
                     ("vz", &self.vz),
-                    ("omega", &self.omega),
                     ("fluid_fx", &self.fluid_fx),
                     ("fluid_fz", &self.fluid_fz),
                     ("contact_fz", &self.contact_fz),
+                ],
+            )?;
+            check_arrays(self.step, n2, &[("omega", &self.omega)])?;
+            check_arrays(
+                self.step,
+                n3,
+                &[
+                    ("y", &self.y),
+                    ("vy", &self.vy),
+                    ("spin_x", &self.spin_x),
+                    ("spin_y", &self.spin_y),
+                    ("spin_z", &self.spin_z),
+                    ("fluid_fy", &self.fluid_fy),
                 ],
             )
         })
@@ -562,8 +679,9 @@ impl GrainStates {
 }
 
 impl FluidSampleSet {
-    /// Checks version, lengths (against `n` grains) and finiteness.
-    pub fn validate(&self, n: usize) -> Result<(), MessageError> {
+    /// Checks version, lengths (against `n` grains of a run in `dims` dimensions: `v` is filled in
+    /// 3D and empty in 2D) and finiteness.
+    pub fn validate(&self, n: usize, dims: u8) -> Result<(), MessageError> {
         if self.version != CONTRACT_VERSION {
             return Err(MessageError::Version {
                 expected: CONTRACT_VERSION,
@@ -574,7 +692,8 @@ impl FluidSampleSet {
             self.step,
             n,
             &[("u", &self.u), ("w", &self.w), ("density", &self.density)],
-        )
+        )?;
+        check_arrays(self.step, if dims == 3 { n } else { 0 }, &[("v", &self.v)])
     }
 }
 
@@ -630,7 +749,88 @@ mod tests {
             fluid_fx: f(6),
             fluid_fz: f(7),
             contact_fz: f(8),
+            ..GrainStates::default()
         }
+    }
+
+    /// A 3D message: the 2D one with `y`, `vy`, the spin vector and `fluid_fy`, no `omega`.
+    fn states3(step: u64, n: usize) -> GrainStates {
+        let f = |k: usize| (0..n).map(|i| (i * 5 + k) as Real * 1e-3).collect();
+        GrainStates {
+            omega: vec![],
+            y: f(11),
+            vy: f(12),
+            spin_x: f(13),
+            spin_y: f(14),
+            spin_z: f(15),
+            fluid_fy: f(16),
+            ..states(step, n)
+        }
+    }
+
+    #[test]
+    fn three_dimensional_states_travel_in_datagram_sized_parts_and_keep_every_array() {
+        let whole = states3(9, 1500);
+        assert_eq!((whole.dimensions(), whole.validate()), (3, Ok(())));
+        let parts = whole.wire_parts(whole.part_size());
+        assert_eq!(parts.len(), 3, "1,500 spheres in parts of {PART_GRAINS_3D}");
+        let largest = parts.iter().map(|p| p.to_cdr().len()).max().unwrap();
+        assert!(largest <= 65_536 - 48 - 32 - 48, "{largest} bytes");
+        let mut a = Assembler::new();
+        let mut got = None;
+        for p in parts.into_iter().rev() {
+            assert_eq!(p.validate(), Ok(()));
+            got = a.push(GrainStates::from_cdr(&p.to_cdr()).unwrap()).unwrap();
+        }
+        assert_eq!(got, Some(whole.without_statics()));
+        // A 3D message without its spin, or with a 2D spin, is malformed.
+        let mut no_spin = states3(9, 4);
+        no_spin.spin_z.clear();
+        assert!(matches!(
+            no_spin.validate(),
+            Err(MessageError::Length {
+                field: "spin_z",
+                ..
+            })
+        ));
+        let mut both = states3(9, 4);
+        both.omega = vec![0.0; 4];
+        assert!(matches!(
+            both.validate(),
+            Err(MessageError::Length {
+                field: "omega",
+                expected: 0,
+                ..
+            })
+        ));
+        // Each run takes only its own dimension's states.
+        assert_eq!(states3(2, 4).check_dimensions(3), Ok(()));
+        assert_eq!(
+            states(2, 4).check_dimensions(3),
+            Err(MessageError::Dimensions {
+                step: 2,
+                expected: 3,
+                got: 2
+            })
+        );
+        // Samples: `v` in 3D, none in 2D.
+        let smp = |v: Vec<Real>| FluidSampleSet {
+            version: CONTRACT_VERSION,
+            step: 2,
+            time: 0.01,
+            first: 0,
+            total: 2,
+            u: vec![0.0; 2],
+            w: vec![0.0; 2],
+            density: vec![1000.0; 2],
+            v,
+        };
+        assert_eq!(smp(vec![0.1, 0.2]).validate(2, 3), Ok(()));
+        assert_eq!(smp(vec![]).validate(2, 2), Ok(()));
+        assert!(matches!(
+            smp(vec![]).validate(2, 3),
+            Err(MessageError::Length { field: "v", .. })
+        ));
     }
 
     #[test]
@@ -764,6 +964,7 @@ mod tests {
             u: (0..1000).map(|i| i as Real).collect(),
             w: vec![0.5; 1000],
             density: vec![1000.0; 1000],
+            v: vec![],
         };
         let fp = f.parts(PART_GRAINS);
         let mut a = Assembler::new();

@@ -8,6 +8,7 @@ pub mod legacy;
 pub mod messages;
 pub mod parts;
 pub mod protocol;
+pub mod side3;
 pub mod three;
 pub mod topics;
 pub mod wire;

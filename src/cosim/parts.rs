@@ -4,7 +4,6 @@
 //! puts the parts of each step back together, in any order, repeats ignored and overlaps refused.
 
 use super::messages::{FluidSampleSet, GrainStates, MessageError};
-use crate::math::Real;
 use std::collections::BTreeMap;
 
 /// A message of the contract that carries one part of a step's per-grain arrays (contract
@@ -77,56 +76,32 @@ impl Parted for GrainStates {
     }
     fn slice(&self, a: usize, b: usize) -> Self {
         let n = self.x.len();
-        let f = |v: &[Real]| slice_of(v, n, a, b);
-        GrainStates {
+        let mut m = GrainStates {
             version: self.version,
             step: self.step,
             time: self.time,
             first: self.first + a as u32,
             total: self.total,
             ids: slice_of(&self.ids, n, a, b),
-            x: f(&self.x),
-            z: f(&self.z),
-            vx: f(&self.vx),
-            vz: f(&self.vz),
-            omega: f(&self.omega),
-            diameter: f(&self.diameter),
-            density: f(&self.density),
-            fluid_fx: f(&self.fluid_fx),
-            fluid_fz: f(&self.fluid_fz),
-            contact_fz: f(&self.contact_fz),
+            ..GrainStates::default()
+        };
+        for (dst, src) in m.arrays_mut().into_iter().zip(self.arrays()) {
+            *dst = slice_of(src, n, a, b);
         }
+        m
     }
-    fn append(&mut self, next: Self) {
-        self.ids.extend(next.ids);
-        self.x.extend(next.x);
-        self.z.extend(next.z);
-        self.vx.extend(next.vx);
-        self.vz.extend(next.vz);
-        self.omega.extend(next.omega);
-        self.diameter.extend(next.diameter);
-        self.density.extend(next.density);
-        self.fluid_fx.extend(next.fluid_fx);
-        self.fluid_fz.extend(next.fluid_fz);
-        self.contact_fz.extend(next.contact_fz);
+    fn append(&mut self, mut next: Self) {
+        self.ids.append(&mut next.ids);
+        for (dst, src) in self.arrays_mut().into_iter().zip(next.arrays_mut()) {
+            dst.append(src);
+        }
     }
     fn reserve(&mut self, grains: usize) {
         let n = self.x.len();
         if self.ids.len() == n {
             self.ids.reserve(grains);
         }
-        for v in [
-            &mut self.x,
-            &mut self.z,
-            &mut self.vx,
-            &mut self.vz,
-            &mut self.omega,
-            &mut self.diameter,
-            &mut self.density,
-            &mut self.fluid_fx,
-            &mut self.fluid_fz,
-            &mut self.contact_fz,
-        ] {
+        for v in self.arrays_mut() {
             if v.len() == n {
                 v.reserve(grains);
             }
@@ -161,16 +136,21 @@ impl Parted for FluidSampleSet {
             u: slice_of(&self.u, n, a, b),
             w: slice_of(&self.w, n, a, b),
             density: slice_of(&self.density, n, a, b),
+            v: slice_of(&self.v, n, a, b),
         }
     }
     fn append(&mut self, next: Self) {
         self.u.extend(next.u);
         self.w.extend(next.w);
         self.density.extend(next.density);
+        self.v.extend(next.v);
     }
     fn reserve(&mut self, grains: usize) {
-        for v in [&mut self.u, &mut self.w, &mut self.density] {
-            v.reserve(grains);
+        let n = self.u.len();
+        for v in [&mut self.u, &mut self.w, &mut self.density, &mut self.v] {
+            if v.len() == n {
+                v.reserve(grains);
+            }
         }
     }
 }

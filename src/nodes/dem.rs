@@ -2,12 +2,15 @@
 //! arrive), the final message until the fluid acknowledges it.
 
 use super::{silent, DemNodeOutcome, NoWatch, NodeError, PartnerWatch};
-use crate::cosim::driver::{DemDone, DemSide};
+use crate::cosim::driver::{DemDone, DemPart, DemSide};
+use crate::cosim::dump3::Dump3Outcome;
 use crate::cosim::messages::{Finish, FinishReason, FluidSampleSet, GrainStates, CONTRACT_VERSION};
 use crate::cosim::messages::{RosClock, RosTime};
 use crate::cosim::protocol::{DemCommand, DemEndpoint, Outcome, ProtocolError, Role};
+use crate::cosim::side3::DemSide3;
 use crate::cosim::topics::Topic;
 use crate::scenario::barge::{BargeDump, EndReason, Progress};
+use crate::scenario::barge3::BargeDump3;
 use crate::scenario::Scenario;
 use crate::transport::{publish, publish_parts, DemLink, Greet, Hello, TransportConfig};
 use std::time::{Duration, Instant};
@@ -18,13 +21,16 @@ fn refuse(watch: &mut dyn PartnerWatch, expected: u64, step: u64, e: ProtocolErr
     watch.samples(expected, step, &Err(e));
 }
 
-/// Publishes `states` (and the DEM hello) until the samples of its step arrive; returns them.
+/// Publishes `states` (and the DEM hello) until the samples of its step arrive (`n` grains, a run
+/// in `dims` dimensions); returns them.
+#[allow(clippy::too_many_arguments)]
 pub(super) fn exchange_step(
     link: &mut DemLink,
     de: &mut DemEndpoint,
     hello: &Hello,
     states: &GrainStates,
     n: usize,
+    dims: u8,
     stop: &dyn Fn() -> bool,
     watch: &mut dyn PartnerWatch,
 ) -> Result<(FluidSampleSet, Vec<DemCommand>), NodeError> {
@@ -51,7 +57,7 @@ pub(super) fn exchange_step(
         publish_parts(
             &link.states,
             Topic::GrainStates,
-            states.wire_parts(cfg.part_grains()),
+            states.wire_parts(cfg.part_grains(states.part_size())),
         )?;
         let until = Instant::now() + Duration::from_millis(250);
         while let Some(got) = link.samples.take_until(until) {
@@ -68,7 +74,7 @@ pub(super) fn exchange_step(
             };
             if de.is_finished() {
                 // The last states: their samples only acknowledge that the fluid reached the end.
-                let verdict = de.on_final_samples(m.step, || m.validate(n));
+                let verdict = de.on_final_samples(m.step, || m.validate(n, dims));
                 let acknowledged = verdict.as_ref().is_ok_and(|a| *a);
                 watch.samples(states.step, m.step, &verdict.map(|_| ()));
                 if acknowledged {
@@ -76,7 +82,7 @@ pub(super) fn exchange_step(
                 }
                 continue;
             }
-            match de.on_samples(m.step, || m.validate(n)) {
+            match de.on_samples(m.step, || m.validate(n, dims)) {
                 Ok(Outcome::Duplicate(k)) => {
                     watch.samples(states.step, m.step, &Ok(()));
                     tracing::debug!(step = k, "duplicate fluid samples ignored")
@@ -174,14 +180,105 @@ pub fn run_dem_node_watched(
     let fill_s = filling.elapsed().as_secs_f64();
     dump.release();
     let mut dem = DemSide::new(dump, s.coupling.interval)?;
-    let n = dem.dump.world.grains().len();
+    let run = lockstep(&mut link, &mut dem, s, progress, stop, watch);
+    let outcome = |r: &Lockstep| DemNodeOutcome {
+        fill: fill.clone(),
+        dump: dem.outcome(r.ended),
+        intervals: r.intervals,
+        substeps: dem.substeps,
+        compute_s: r.compute_s,
+        wait_s: r.wait_s,
+        fill_s,
+    };
+    match run {
+        Ok(r) => Ok(outcome(&r)),
+        Err((NodeError::Interrupted(step), r)) => Err(NodeError::Stopped {
+            step,
+            partial: Box::new(outcome(&r)),
+        }),
+        Err((e, _)) => Err(e),
+    }
+}
+
+/// The 3D DEM node ([`DemSide3`]): as [`run_dem_node_watched`], with the spheres of a
+/// `dimensions = 3` scenario. Its outcome has no fluid digest (the fluid node reports it) and the fluid grid of
+/// the scenario.
+pub fn run_dem_node3(
+    s: &Scenario,
+    config: TransportConfig,
+    workers: crate::work::SharedWorkers,
+    progress: &mut dyn FnMut(Progress),
+    stop: &dyn Fn() -> bool,
+    watch: &mut dyn PartnerWatch,
+) -> Result<DemNodeOutcome<Dump3Outcome>, NodeError> {
+    let mut dump = BargeDump3::new(s)?;
+    dump.world.set_workers(workers);
+    let mut link = DemLink::new(config.clone())?;
+    let filling = Instant::now();
+    let fill = dump.fill(progress)?;
+    let fill_s = filling.elapsed().as_secs_f64();
+    dump.release();
+    let mut dem = DemSide3::new(dump, fill.clone());
+    let run = lockstep(&mut link, &mut dem, s, progress, stop, watch);
+    let cells = crate::cosim::dump3::grid_for(s).cells;
+    let outcome = |r: &Lockstep| DemNodeOutcome {
+        fill: fill.clone(),
+        dump: dem.outcome(r.ended, cells, String::new()),
+        intervals: r.intervals,
+        substeps: dem.substeps,
+        compute_s: r.compute_s,
+        wait_s: r.wait_s,
+        fill_s,
+    };
+    match run {
+        Ok(r) => Ok(outcome(&r)),
+        Err((NodeError::Interrupted(step), r)) => Err(NodeError::Stopped3 {
+            step,
+            partial: Box::new(outcome(&r)),
+        }),
+        Err((e, _)) => Err(e),
+    }
+}
+
+/// What the lockstep of the DEM node did.
+#[derive(Debug, Clone, Copy)]
+struct Lockstep {
+    /// Why the run ended (`Failed` when stopped or aborted).
+    ended: EndReason,
+    /// Coupling intervals: the last step sent.
+    intervals: u64,
+    /// Wall time advancing the DEM (s).
+    compute_s: f64,
+    /// Wall time waiting for the fluid (s).
+    wait_s: f64,
+}
+
+/// Handshake, lockstep and finish of a DEM side of either dimension; on an error also what was
+/// done until then.
+fn lockstep<D: DemPart>(
+    link: &mut DemLink,
+    dem: &mut D,
+    s: &Scenario,
+    progress: &mut dyn FnMut(Progress),
+    stop: &dyn Fn() -> bool,
+    watch: &mut dyn PartnerWatch,
+) -> Result<Lockstep, (NodeError, Lockstep)> {
+    let mut done = Lockstep {
+        ended: EndReason::Failed,
+        intervals: 0,
+        compute_s: 0.0,
+        wait_s: 0.0,
+    };
+    let n = dem.grains();
     let hello = Hello::of(Role::Dem, s, n as u32);
-    let peer = link.handshake(&hello, stop)?;
+    let peer = match link.handshake(&hello, stop) {
+        Ok(p) => p,
+        Err(e) => return Err((e.into(), done)),
+    };
     watch.handshake(&peer);
-    tracing::info!(domain = config.domain, namespace = %config.namespace, "fluid node matched");
+    tracing::info!(domain = link.endpoint.config.domain, namespace = %link.endpoint.config.namespace, "fluid node matched");
     let mut de = DemEndpoint::new();
     let mut pending = de.begin();
-    let (mut compute_s, mut wait_s) = (0.0, 0.0);
     // The end the DEM side decided (the final message and why), and the last step published.
     let mut end: Option<(Finish, EndReason)> = None;
     let mut last = 0;
@@ -194,42 +291,44 @@ pub fn run_dem_node_watched(
                     time: dem.time_of(k),
                     end: s.run.end_time,
                 });
-                publish_clock(&link, dem.time_of(k));
+                publish_clock(link, dem.time_of(k));
             }
             let t = Instant::now();
-            let done = dem.execute(c, &mut de)?;
+            let result = dem.execute(c, &mut de);
             if matches!(c, DemCommand::Advance(_)) {
-                compute_s += t.elapsed().as_secs_f64();
+                done.compute_s += t.elapsed().as_secs_f64();
             }
-            match done {
+            let result = match result {
+                Ok(r) => r,
+                Err(e) => return Err((e.into(), done)),
+            };
+            match result {
                 DemDone::Publish(states) => {
                     last = states.step;
+                    done.intervals = last;
                     let t = Instant::now();
-                    let (samples, next) =
-                        match exchange_step(&mut link, &mut de, &hello, &states, n, stop, watch) {
-                            Ok(got) => got,
-                            Err(NodeError::Interrupted(step)) => {
-                                // The partner has been told (ABORTED); keep what was computed.
-                                return Err(NodeError::Stopped {
-                                    step,
-                                    partial: Box::new(DemNodeOutcome {
-                                        fill,
-                                        dump: dem.outcome(EndReason::Failed),
-                                        intervals: step,
-                                        substeps: dem.substeps,
-                                        compute_s,
-                                        wait_s: wait_s + t.elapsed().as_secs_f64(),
-                                        fill_s,
-                                    }),
-                                });
-                            }
-                            Err(e) => return Err(e),
-                        };
-                    wait_s += t.elapsed().as_secs_f64();
+                    let got = exchange_step(
+                        link,
+                        &mut de,
+                        &hello,
+                        &states,
+                        n,
+                        D::DIMENSIONS,
+                        stop,
+                        watch,
+                    );
+                    done.wait_s += t.elapsed().as_secs_f64();
+                    let (samples, next) = match got {
+                        Ok(got) => got,
+                        // On a stop the partner has been told (ABORTED); keep what was computed.
+                        Err(e) => return Err((e, done)),
+                    };
                     if de.is_finished() {
                         break 'run;
                     }
-                    dem.receive(&samples);
+                    if let Err(e) = dem.receive(&samples) {
+                        return Err((e.into(), done));
+                    }
                     pending.extend(next);
                 }
                 DemDone::Advanced => {}
@@ -258,15 +357,11 @@ pub fn run_dem_node_watched(
         },
         EndReason::Failed,
     ));
-    finish_run(&mut link, fin, fin.step)?;
+    done.ended = ended;
+    done.intervals = fin.step;
+    if let Err(e) = finish_run(link, fin, fin.step) {
+        return Err((e, done));
+    }
     watch.acknowledged();
-    Ok(DemNodeOutcome {
-        fill,
-        dump: dem.outcome(ended),
-        intervals: fin.step,
-        substeps: dem.substeps,
-        compute_s,
-        wait_s,
-        fill_s,
-    })
+    Ok(done)
 }

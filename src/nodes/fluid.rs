@@ -2,10 +2,11 @@
 //! computed), stop on the final message and acknowledge it.
 
 use super::{silent, FluidNodeOutcome, NodeError};
-use crate::cosim::driver::{fluid_digest, CoupledError};
+use crate::cosim::driver::{CoupledError, FluidPart};
 use crate::cosim::fluid_side::FluidSide;
 use crate::cosim::messages::{FinishReason, FluidSampleSet, GrainStates, Parted};
 use crate::cosim::protocol::{FluidEndpoint, Outcome, ProtocolError, Role};
+use crate::cosim::side3::FluidSide3;
 use crate::cosim::topics::Topic;
 use crate::scenario::Scenario;
 use crate::transport::{publish, publish_parts, FluidLink, Greet, Hello, TransportConfig};
@@ -20,6 +21,30 @@ pub fn run_fluid_node(
     stop: &dyn Fn() -> bool,
 ) -> Result<FluidNodeOutcome, NodeError> {
     let mut fluid = FluidSide::with_model(s, model).map_err(CoupledError::from)?;
+    serve(&mut fluid, s, config, observe, stop)
+}
+
+/// The 3D fluid node ([`FluidSide3`]): as [`run_fluid_node`] for a `dimensions = 3` scenario.
+pub fn run_fluid_node3(
+    s: &Scenario,
+    config: TransportConfig,
+    model: crate::cosim::fluid_side::FluidModel,
+    observe: &mut dyn FnMut(&GrainStates, &FluidSide3),
+    stop: &dyn Fn() -> bool,
+) -> Result<FluidNodeOutcome, NodeError> {
+    let mut fluid = FluidSide3::with_model(s, model).map_err(CoupledError::from)?;
+    serve(&mut fluid, s, config, observe, stop)
+}
+
+/// Handshake and lockstep of a fluid side of either dimension.
+fn serve<F: FluidPart>(
+    fluid: &mut F,
+    s: &Scenario,
+    config: TransportConfig,
+    observe: &mut dyn FnMut(&GrainStates, &F),
+    stop: &dyn Fn() -> bool,
+) -> Result<FluidNodeOutcome, NodeError> {
+    let dims = s.dimensions;
     let mut link = FluidLink::new(config.clone())?;
     let hello = Hello::of(Role::Fluid, s, 0);
     link.handshake(&hello, stop)?;
@@ -81,6 +106,7 @@ pub fn run_fluid_node(
         waited_since = Instant::now();
         let outcome = match fe.on_states(states.step, || {
             states.validate()?;
+            states.check_dimensions(dims)?;
             states.complete(&mut statics)
         }) {
             Ok(o) => o,
@@ -96,7 +122,7 @@ pub fn run_fluid_node(
                     publish_parts(
                         &link.samples,
                         Topic::FluidSamples,
-                        a.parts(config.part_grains()),
+                        a.parts(config.part_grains(states.part_size())),
                     )?;
                 }
             }
@@ -108,11 +134,11 @@ pub fn run_fluid_node(
                         publish_parts(
                             &link.samples,
                             Topic::FluidSamples,
-                            m.parts(config.part_grains()),
+                            m.parts(config.part_grains(states.part_size())),
                         )?;
                         answer_s += t.elapsed().as_secs_f64();
                         answered = Some(m);
-                        observe(&states, &fluid);
+                        observe(&states, fluid);
                         let every = link.endpoint.config.field_every;
                         if every > 0 && states.step % every == 0 {
                             let f = fluid.field(states.step, states.time);
@@ -128,15 +154,7 @@ pub fn run_fluid_node(
     }
     Ok(FluidNodeOutcome {
         steps: answered.map_or(0, |a| a.step),
-        fluid_steps: fluid.fluid_steps,
-        fluid_digest: fluid_digest(&fluid),
-        mean_pressure_iterations: if fluid.fluid_steps > 0 {
-            fluid.pressure_iterations as f64 / fluid.fluid_steps as f64
-        } else {
-            0.0
-        },
-        fluid_cells: (fluid.fluid.grid.nx, fluid.fluid.grid.nz),
-        clipped_cells: fluid.clipped,
+        report: fluid.report(),
         compute_s,
         answer_s,
     })

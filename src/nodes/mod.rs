@@ -26,8 +26,8 @@ mod fluid;
 mod recorder;
 mod replay;
 
-pub use dem::{run_dem_node, run_dem_node_watched};
-pub use fluid::run_fluid_node;
+pub use dem::{run_dem_node, run_dem_node3, run_dem_node_watched};
+pub use fluid::{run_fluid_node, run_fluid_node3};
 pub use recorder::{run_recorder_node, RecorderOptions};
 pub use replay::{feed_fluid_node, FeedReport};
 
@@ -66,17 +66,26 @@ pub enum NodeError {
         /// The run up to the stop (its end reason `failed`).
         partial: Box<DemNodeOutcome>,
     },
+    /// The 3D DEM node stopped on request during the dump, with what it had computed until then.
+    #[error("stopped on request after step {step}")]
+    Stopped3 {
+        /// The last coupling step sent.
+        step: u64,
+        /// The run up to the stop (its end reason `failed`).
+        partial: Box<DemNodeOutcome<crate::cosim::dump3::Dump3Outcome>>,
+    },
 }
 
 pub use crate::cosim::messages::{RosClock, RosTime};
 
-/// What the DEM node reports.
+/// What the DEM node reports (`O`: the dump's outcome, [`DumpOutcome`] in 2D,
+/// [`crate::cosim::dump3::Dump3Outcome`] in 3D).
 #[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct DemNodeOutcome {
+pub struct DemNodeOutcome<O = DumpOutcome> {
     /// How the load settled in the closed barge before the release.
     pub fill: FillReport,
     /// The dump after the release: deposit, front speed, time series, digest.
-    pub dump: DumpOutcome,
+    pub dump: O,
     /// Coupling intervals.
     pub intervals: u64,
     /// DEM sub-steps per interval.
@@ -96,16 +105,9 @@ pub struct DemNodeOutcome {
 pub struct FluidNodeOutcome {
     /// Grain-state steps answered with samples (repeats not counted).
     pub steps: u64,
-    /// Fluid steps taken.
-    pub fluid_steps: u64,
-    /// Digest of the final fluid fields.
-    pub fluid_digest: String,
-    /// Mean MGPCG iterations per fluid step.
-    pub mean_pressure_iterations: f64,
-    /// Fluid grid.
-    pub fluid_cells: (usize, usize),
-    /// Cells where φ was clipped at the last deposition.
-    pub clipped_cells: usize,
+    /// Steps, solver iterations, grid and digest of the fluid.
+    #[serde(flatten)]
+    pub report: crate::cosim::driver::FluidReport,
     /// Wall time spent depositing, advancing and sampling (s).
     pub compute_s: f64,
     /// Wall time from taking each step's grain states to publishing its samples (s): what the DEM

@@ -82,8 +82,16 @@ pub fn feed_fluid_node<R: std::io::Read>(
             )));
         }
         let n = states.len();
-        let (answer, _) =
-            exchange_step(&mut link, &mut de, &hello, &states, n, stop, &mut NoWatch)?;
+        let (answer, _) = exchange_step(
+            &mut link,
+            &mut de,
+            &hello,
+            &states,
+            n,
+            states.dimensions(),
+            stop,
+            &mut NoWatch,
+        )?;
         de.continue_after(states.step + 1);
         report.steps += 1;
         next = read_on(&mut recorded, &mut finish)?;
@@ -95,6 +103,7 @@ pub fn feed_fluid_node<R: std::io::Read>(
                     ("u", &answer.u, &r.u),
                     ("w", &answer.w, &r.w),
                     ("density", &answer.density, &r.density),
+                    ("v", &answer.v, &r.v),
                 ] {
                     let differs = a.len() != b.len()
                         || a.iter().zip(b).any(|(x, y)| x.to_bits() != y.to_bits());

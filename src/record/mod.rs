@@ -25,8 +25,8 @@ pub mod recover;
 pub mod write;
 
 use crate::cosim::messages::{
-    decode_fluid_samples, decode_grain_states, Assembler, Finish, FluidField, FluidSampleSet,
-    GrainStates, Hello, MessageError, RosClock,
+    decode_fluid_field, decode_fluid_samples, decode_grain_states, Assembler, Finish, FluidField,
+    FluidSampleSet, GrainStates, Hello, MessageError, RosClock,
 };
 pub use crate::cosim::topics::{with_dependencies, Topic};
 use crate::cosim::wire::{WireError, WireMessage};
@@ -35,6 +35,9 @@ pub use read::{ReadError, ReadItem, RecordingReader};
 pub use write::{Decimation, McapRecorder, RecordError, RecordingSummary};
 
 /// A decoded message of a recording or of a live run.
+// The grain states are 18 vector headers (440 bytes) whose data is on the heap already; a box would
+// add an allocation per message and save only the copy of the headers.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, PartialEq)]
 pub enum Recorded {
     /// Handshake.
@@ -106,7 +109,7 @@ impl Recorded {
             Topic::Hello => Recorded::Hello(Hello::from_cdr(bytes)?),
             Topic::GrainStates => Recorded::GrainStates(decode_grain_states(bytes)?),
             Topic::FluidSamples => Recorded::FluidSamples(decode_fluid_samples(bytes)?),
-            Topic::FluidField => Recorded::FluidField(FluidField::from_cdr(bytes)?),
+            Topic::FluidField => Recorded::FluidField(decode_fluid_field(bytes)?),
             Topic::Finish => Recorded::Finish(Finish::from_cdr(bytes)?),
             Topic::Clock => Recorded::Clock(RosClock::from_cdr(bytes)?),
         })

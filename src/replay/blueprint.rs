@@ -4,7 +4,8 @@
 //!
 //! The layout: the tank across the top, framed on the dump ([`Frame`]) with fixed bounds; below it
 //! the deposit profile, the four time series in a grid (one time axis, linked, from the release to
-//! the end) and the scenario text.
+//! the end) and the scenario text. A 3D run's top row holds the spheres in 3D beside the vertical
+//! section, and its lower row starts with the deposit seen from above.
 
 use super::Frame;
 use crate::math::Real;
@@ -137,8 +138,9 @@ fn log_part(
     }
 }
 
-/// The layout of a dump's view.
-fn layout(frame: &Frame, rest_speed: Real) -> Part {
+/// The layout of a dump's view (`three`: a 3D run, with the spheres in 3D beside the vertical
+/// section and the deposit seen from above beside its profile).
+fn layout(frame: &Frame, rest_speed: Real, three: bool) -> Part {
     let bounds = bp::VisualBounds2D::new(bc::VisualBounds2D(datatypes::Range2D {
         x_range: [frame.x0, frame.x1].into(),
         y_range: [-frame.z1, -frame.z0].into(),
@@ -173,33 +175,62 @@ fn layout(frame: &Frame, rest_speed: Real) -> Part {
         shares: vec![],
         grid_columns: Some(2),
     };
-    let tank = with(
-        view(
-            "2D",
-            "Tank: grains coloured by speed over the water speed",
-            "/world",
-        ),
-        "VisualBounds2D",
-        &bounds,
+    let section = if three {
+        "Vertical section: every sphere projected on x-z, over the flow in the tank's mid-plane"
+    } else {
+        "Tank: grains coloured by speed over the water speed"
+    };
+    let tank = with(view("2D", section, "/world"), "VisualBounds2D", &bounds);
+    let profile = view(
+        "BarChart",
+        if three {
+            "Deposit thickness averaged along y (mm) against x from the release centre (cm)"
+        } else {
+            "Deposit thickness (mm) against x from the release centre (cm)"
+        },
+        "/deposit",
     );
-    let below = container(
+    let scenario = view("TextDocument", "Scenario", "/scenario");
+    if !three {
+        let below = container(
+            bc::ContainerKind::Horizontal,
+            vec![profile, plots, scenario],
+            &[2.0, 3.0, 1.0],
+        );
+        return container(bc::ContainerKind::Vertical, vec![tank, below], &[3.0, 2.0]);
+    }
+    let top = container(
         bc::ContainerKind::Horizontal,
         vec![
             view(
-                "BarChart",
-                "Deposit thickness (mm) against x from the release centre (cm)",
-                "/deposit",
+                "3D",
+                "Spheres in 3D, to scale, coloured by speed; tank, water surface and barge",
+                "/world3d",
             ),
-            plots,
-            view("TextDocument", "Scenario", "/scenario"),
+            tank,
         ],
-        &[2.0, 3.0, 1.0],
+        &[1.0, 1.0],
     );
-    container(bc::ContainerKind::Vertical, vec![tank, below], &[3.0, 2.0])
+    let map = view(
+        "2D",
+        "Deposit seen from above (x right, y up)",
+        "/deposit_map",
+    );
+    let below = container(
+        bc::ContainerKind::Horizontal,
+        vec![map, profile, plots, scenario],
+        &[2.0, 2.0, 3.0, 1.0],
+    );
+    container(bc::ContainerKind::Vertical, vec![top, below], &[3.0, 2.0])
 }
 
 /// Sends the layout for `frame` through `rec`, made active and default for the application.
-pub fn send(rec: &RecordingStream, frame: &Frame, rest_speed: Real) -> RecordingStreamResult<()> {
+pub fn send(
+    rec: &RecordingStream,
+    frame: &Frame,
+    rest_speed: Real,
+    three: bool,
+) -> RecordingStreamResult<()> {
     let app = rec
         .store_info()
         .map(|i| i.application_id().clone())
@@ -209,7 +240,7 @@ pub fn send(rec: &RecordingStream, frame: &Frame, rest_speed: Real) -> Recording
         .memory()?;
     b.set_time_sequence("blueprint", 0);
     let mut next = 0;
-    let (root, _) = log_part(&b, &layout(frame, rest_speed), &mut next)?;
+    let (root, _) = log_part(&b, &layout(frame, rest_speed, three), &mut next)?;
     b.log(
         "viewport",
         &bp::ViewportBlueprint::new()

@@ -175,6 +175,8 @@ fn ramp3(stops: [[u8; 3]; 3], s: Real) -> [u8; 3] {
 
 /// Water speed, s = |u| / (2 w_t): pale blue → mid blue → dark blue.
 const WATER: [[u8; 3]; 3] = [[235, 244, 252], [140, 185, 230], [40, 80, 170]];
+/// Deposit thickness, s = t / t_max: pale sand → brown → dark brown.
+const DEPOSIT: [[u8; 3]; 3] = [[235, 215, 170], [170, 120, 60], [80, 50, 20]];
 /// Grain speed, s = |v| / (2 w_t): tan → orange → red.
 const GRAIN: [[u8; 3]; 3] = [[200, 165, 100], [240, 130, 40], [200, 20, 20]];
 
@@ -263,7 +265,7 @@ impl View {
     /// legends and the scenario text.
     pub fn set_scenario(&mut self, s: Scenario) -> Result<(), ReplayError> {
         let frame = Frame::of(&s);
-        blueprint::send(&self.rec, &frame, s.run.rest_speed).map_err(rr)?;
+        blueprint::send(&self.rec, &frame, s.run.rest_speed, s.dimensions == 3).map_err(rr)?;
         self.rec
             .send_recording_name(format!(
                 "{}: h = {} cm, {} grains",
@@ -304,6 +306,9 @@ impl View {
                 .with_colors([rerun::Color::from_rgb(40, 120, 220)])
                 .with_radii([0.001]),
         )?;
+        if s.dimensions == 3 {
+            self.tank3(&s)?;
+        }
         let text = format!("```toml\n{}\n```", s.to_toml());
         self.log_static(
             "scenario",
@@ -385,11 +390,32 @@ impl View {
         self.report.last_step = Some(g.step);
         self.report.last_time = Some(g.time);
         let n = g.len();
+        let three = g.dimensions() == 3;
+        let vy = |i: usize| if three { g.vy[i] } else { 0.0 };
+        let speed2 = |i: usize| g.vx[i] * g.vx[i] + vy(i) * vy(i) + g.vz[i] * g.vz[i];
+        let spin2 = |i: usize| {
+            if three {
+                g.spin_x[i].powi(2) + g.spin_y[i].powi(2) + g.spin_z[i].powi(2)
+            } else {
+                g.omega[i] * g.omega[i]
+            }
+        };
         let pos: Vec<[f32; 2]> = (0..n).map(|i| [g.x[i] as f32, y(g.z[i])]).collect();
         let radii: Vec<f32> = g.diameter.iter().map(|d| 0.5 * *d as f32).collect();
         let colors: Vec<rerun::Color> = (0..n)
-            .map(|i| rgb(ramp3(GRAIN, g.vx[i].hypot(g.vz[i]) / (2.0 * wt))))
+            .map(|i| rgb(ramp3(GRAIN, speed2(i).sqrt() / (2.0 * wt))))
             .collect();
+        if three {
+            let p3: Vec<[f32; 3]> = (0..n)
+                .map(|i| [g.x[i] as f32, g.y[i] as f32, g.z[i] as f32])
+                .collect();
+            self.log(
+                "world3d/grains",
+                &rerun::Points3D::new(p3)
+                    .with_radii(radii.clone())
+                    .with_colors(colors.clone()),
+            )?;
+        }
         self.log(
             "world/grains",
             &rerun::Points2D::new(pos)
@@ -408,8 +434,8 @@ impl View {
             let d = g.diameter[i];
             let vol = std::f64::consts::PI * d * d * d / 6.0;
             let m = g.density[i] * vol;
-            let speed2 = g.vx[i] * g.vx[i] + g.vz[i] * g.vz[i];
-            ke += 0.5 * m * speed2 + 0.5 * (m * d * d / 10.0) * g.omega[i] * g.omega[i];
+            let speed2 = speed2(i);
+            ke += 0.5 * m * speed2 + 0.5 * (m * d * d / 10.0) * spin2(i);
             if speed2.sqrt() >= s.run.rest_speed {
                 moving += 1;
             }
@@ -417,7 +443,7 @@ impl View {
                 below.push(vector(g.x[i], g.z[i]));
                 let submerged = (g.density[i] - rw) * vol * s.water.gravity;
                 if g.contact_fz[i] >= 0.5 * submerged && speed2 < (0.1 * wt).powi(2) {
-                    bed.push((vector(g.x[i], g.z[i]), 0.5 * d, m));
+                    bed.push((i, 0.5 * d, m));
                 }
             }
         }
@@ -438,7 +464,7 @@ impl View {
             self.log(path, &rerun::Scalars::single(w * 100.0))?;
         }
         if !bed.is_empty() {
-            let dep = analysis::deposit(&bed, s.grains.size.representative_diameter());
+            let dep = self.bed_deposit(g, &bed, &s)?;
             self.log(
                 "plots/deposit_width/extent",
                 &rerun::Scalars::single(dep.widths.extent * 100.0),
@@ -453,6 +479,152 @@ impl View {
         }
         self.last_grains = Some(g.clone());
         Ok(())
+    }
+
+    /// The deposit of the grains `bed` (index, radius, mass) of `g`: in 3D the profile averaged
+    /// along y, with the thickness map logged as `deposit_map` (seen from above).
+    fn bed_deposit(
+        &mut self,
+        g: &GrainStates,
+        bed: &[(usize, Real, Real)],
+        s: &Scenario,
+    ) -> Result<analysis::Deposit, ReplayError> {
+        let d = s.grains.size.representative_diameter();
+        if g.dimensions() != 3 {
+            let flat: Vec<_> = bed
+                .iter()
+                .map(|&(i, r, m)| (vector(g.x[i], g.z[i]), r, m))
+                .collect();
+            return Ok(analysis::deposit(&flat, d));
+        }
+        let pts: Vec<_> = bed
+            .iter()
+            .map(|&(i, r, m)| (crate::math::Vector3::new(g.x[i], g.y[i], g.z[i]), r, m))
+            .collect();
+        let dep = analysis::deposit3(&pts, d, s.tank.length);
+        self.deposit_map(&dep)?;
+        Ok(dep.profile)
+    }
+
+    /// The thickness map of a 3D deposit seen from above, as an image (one pixel per cell, x to
+    /// the right, y up) from pale at zero to dark brown at the map's highest cell.
+    fn deposit_map(&mut self, dep: &analysis::Deposit3) -> Result<(), ReplayError> {
+        let (nx, ny) = (dep.nx, dep.ny);
+        if nx == 0 || ny == 0 {
+            return Ok(());
+        }
+        let top = dep.map.iter().copied().fold(0.0, Real::max).max(1e-9);
+        let mut px = Vec::with_capacity(nx * ny * 3);
+        for r in 0..ny {
+            let j = ny - 1 - r;
+            for i in 0..nx {
+                let t = dep.map[j * nx + i];
+                px.extend_from_slice(&if t > 0.0 {
+                    ramp3(DEPOSIT, t / top)
+                } else {
+                    [250, 250, 250]
+                });
+            }
+        }
+        // Placed anew each time: the map's bins follow the deposit's reach along x.
+        let p = &dep.profile;
+        self.rec
+            .log(
+                "deposit_map/thickness",
+                &rerun::Transform3D::from_translation_scale(
+                    [p.x0 as f32, y(dep.bin_y * ny as Real), 0.0],
+                    rerun::Scale3D::from([p.bin_width as f32, dep.bin_y as f32, 1.0]),
+                ),
+            )
+            .map_err(rr)?;
+        self.log(
+            "deposit_map/thickness",
+            &rerun::Image::from_rgb24(px, [nx as u32, ny as u32]),
+        )?;
+        // The key below the map, centred (a label is centred on its point).
+        let length = dep.bin_y * ny as Real;
+        self.log(
+            "deposit_map/label",
+            &rerun::Points2D::new([[
+                (p.x0 + 0.5 * p.bin_width * nx as Real) as f32,
+                (0.4 * length.max(0.02)) as f32,
+            ]])
+                .with_radii([0.0005])
+                .with_colors([rerun::Color::from_rgb(60, 60, 60)])
+                .with_labels([format!(
+                    "deposit seen from above: pale 0 to dark {:.1} mm (highest cell); y up, {:.1} cm long",
+                    top * 1e3,
+                    dep.bin_y * ny as Real * 100.0
+                )])
+                .with_show_labels(true),
+        )
+    }
+
+    /// The static 3D geometry: the floor, the water surface and the tank's sides over the part of
+    /// the tank the dump reaches, x_c ± max(1.5 h, 10 cm, b) within the tank (so that the view
+    /// opens framed on the dump, not on a tank metres long), and the barge.
+    fn tank3(&mut self, s: &Scenario) -> Result<(), ReplayError> {
+        self.log_static("world3d", &rerun::ViewCoordinates::RIGHT_HAND_Z_UP())?;
+        let half = (1.5 * s.water.depth).max(0.1).max(s.barge.inner_width);
+        let x0 = (s.barge.center - half).max(0.0) as f32;
+        let x1 = (s.barge.center + half).min(s.tank.width) as f32;
+        let (l, h) = (s.tank.length as f32, s.water.depth as f32);
+        let rect = |z: f32| -> Vec<[f32; 3]> {
+            vec![
+                [x0, 0.0, z],
+                [x1, 0.0, z],
+                [x1, l, z],
+                [x0, l, z],
+                [x0, 0.0, z],
+            ]
+        };
+        let mut edges = vec![rect(0.0)];
+        for (x, yy) in [(x0, 0.0), (x1, 0.0), (x1, l), (x0, l)] {
+            edges.push(vec![[x, yy, 0.0], [x, yy, h]]);
+        }
+        self.log_static(
+            "world3d/tank",
+            &rerun::LineStrips3D::new(edges)
+                .with_colors([rerun::Color::from_rgb(110, 110, 110)])
+                .with_radii([0.0008]),
+        )?;
+        self.log_static(
+            "world3d/water_surface",
+            &rerun::LineStrips3D::new([rect(h)])
+                .with_colors([rerun::Color::from_rgb(40, 120, 220)])
+                .with_radii([0.0008]),
+        )?;
+        let b = &s.barge;
+        let lb = crate::scenario::barge3::barge_length(s);
+        let (y0, y1) = (
+            (0.5 * (s.tank.length - lb)) as f32,
+            (0.5 * (s.tank.length + lb)) as f32,
+        );
+        let (x0, x1) = (
+            (b.center - 0.5 * b.inner_width) as f32,
+            (b.center + 0.5 * b.inner_width) as f32,
+        );
+        let zb = (s.water.depth + b.bottom_height) as f32;
+        let zt = zb + b.wall_height as f32;
+        let mut barge = vec![];
+        for z in [zb, zt] {
+            barge.push(vec![
+                [x0, y0, z],
+                [x1, y0, z],
+                [x1, y1, z],
+                [x0, y1, z],
+                [x0, y0, z],
+            ]);
+        }
+        for (x, yy) in [(x0, y0), (x1, y0), (x1, y1), (x0, y1)] {
+            barge.push(vec![[x, yy, zb], [x, yy, zt]]);
+        }
+        self.log_static(
+            "world3d/barge",
+            &rerun::LineStrips3D::new(barge)
+                .with_colors([rerun::Color::from_rgb(120, 70, 30)])
+                .with_radii([0.0008]),
+        )
     }
 
     /// The barge at time t (from the release): the walls, and a sliding bottom until it has opened.
@@ -496,6 +668,18 @@ impl View {
     }
 
     fn field(&mut self, f: &FluidField) -> Result<(), ReplayError> {
+        if f.ny > 0 {
+            return match mid_plane(f) {
+                Some(section) => self.field(&section),
+                None => {
+                    tracing::warn!(
+                        step = f.step,
+                        "3D fluid field with inconsistent array lengths skipped"
+                    );
+                    Ok(())
+                }
+            };
+        }
         let s = self.scenario()?;
         let wt = self.scenario.as_ref().map_or(1.0, |(_, v)| *v);
         self.set_time(f.time);
@@ -663,13 +847,13 @@ impl View {
             .map(|i| {
                 let d = g.diameter[i];
                 let m = g.density[i] * std::f64::consts::PI * d * d * d / 6.0;
-                (vector(g.x[i], g.z[i]), 0.5 * d, m)
+                (i, 0.5 * d, m)
             })
             .collect();
         if grains.is_empty() {
             return Ok(());
         }
-        let dep = analysis::deposit(&grains, s.grains.size.representative_diameter());
+        let dep = self.bed_deposit(&g, &grains, &s)?;
         self.profile(Some(&dep), &s)
     }
 
@@ -687,6 +871,43 @@ impl View {
     }
 }
 
+/// The vertical mid-plane of a 3D field (the cells at j = ny/2) as a 2D field: u and w on their
+/// faces of that row of cells, density and pressure at its centres; `None` when the arrays do not
+/// have the lengths of the contract.
+fn mid_plane(f: &FluidField) -> Option<FluidField> {
+    let (nx, ny, nz) = (f.nx as usize, f.ny as usize, f.nz as usize);
+    let nyv = if f.periodic_y == 1 { ny } else { ny + 1 };
+    let ok = f.u.len() == (nx + 1) * ny * nz
+        && f.v.len() == nx * nyv * nz
+        && f.w.len() == nx * ny * (nz + 1)
+        && f.density.len() == nx * ny * nz
+        && f.pressure.len() == nx * ny * nz;
+    if !ok {
+        return None;
+    }
+    let j = ny / 2;
+    let plane = |a: &[Real], ni: usize, nk: usize| -> Vec<Real> {
+        (0..nk)
+            .flat_map(|k| (0..ni).map(move |i| (k, i)))
+            .map(|(k, i)| a[(k * ny + j) * ni + i])
+            .collect()
+    };
+    Some(FluidField {
+        version: f.version,
+        step: f.step,
+        time: f.time,
+        nx: f.nx,
+        nz: f.nz,
+        dx: f.dx,
+        dz: f.dz,
+        u: plane(&f.u, nx + 1, nz),
+        w: plane(&f.w, nx, nz + 1),
+        pressure: plane(&f.pressure, nx, nz),
+        density: plane(&f.density, nx, nz),
+        ..FluidField::default()
+    })
+}
+
 /// Refuses grain states that no run of `s` can produce: a wrong length or a non-finite value
 /// (the contract's own check), a grain far outside the tank (more than one tank width beyond a
 /// side wall, below the floor by more than a tank width, or above the barge by as much), or a
@@ -698,9 +919,19 @@ fn check_grains(g: &GrainStates, s: &Scenario) -> Result<(), ReplayError> {
     let w = s.tank.width;
     let top = s.water.depth + s.barge.bottom_height + s.barge.wall_height;
     let (xlo, xhi, zlo, zhi) = (-w, 2.0 * w, -w, top + w);
+    if !g.is_empty() && g.dimensions() != s.dimensions {
+        return Err(ReplayError::Message(format!(
+            "grain states at step {} are {}D, the recording's scenario {}D; the recording is damaged",
+            g.step,
+            g.dimensions(),
+            s.dimensions
+        )));
+    }
+    let l = s.tank.length;
     for i in 0..g.len() {
         let (x, z, d) = (g.x[i], g.z[i], g.diameter[i]);
-        if !(xlo..=xhi).contains(&x) || !(zlo..=zhi).contains(&z) {
+        let yy = g.y.get(i).copied().unwrap_or(0.0);
+        if !(xlo..=xhi).contains(&x) || !(zlo..=zhi).contains(&z) || !(-l..=2.0 * l).contains(&yy) {
             return Err(ReplayError::Message(format!(
                 "grain states at step {}: grain {} at (x, z) = ({x:e}, {z:e}) m lies far outside \
                  the {w} m tank; the recording is damaged",

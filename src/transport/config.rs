@@ -108,11 +108,12 @@ impl TransportConfig {
         self.discovery == Discovery::Localhost
     }
 
-    /// The most grains in one grain-states or samples message ([`Self::parted`]): a part, or the
+    /// The most grains in one grain-states or samples message ([`Self::parted`]): a part of
+    /// `per` grains (the message's [`crate::cosim::messages::GrainStates::part_size`]), or the
     /// whole step.
-    pub fn part_grains(&self) -> usize {
+    pub fn part_grains(&self, per: usize) -> usize {
         if self.parted() {
-            crate::cosim::messages::PART_GRAINS
+            per
         } else {
             usize::MAX
         }

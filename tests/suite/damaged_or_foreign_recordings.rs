@@ -34,6 +34,7 @@ fn grains(step: u64, n: usize) -> GrainStates {
         fluid_fx: f(6),
         fluid_fz: f(7),
         contact_fz: f(8),
+        ..GrainStates::default()
     }
 }
 

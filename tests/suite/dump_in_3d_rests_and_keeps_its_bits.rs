@@ -1,9 +1,11 @@
 //! Contract: a 3D scenario (`dimensions = 3`) runs the barge dump of spheres in a 3D flow to rest:
 //! the load per unit barge length of the 2D scenario, every sphere in the water and on the floor at
 //! the end, the deposit holding the whole load; the same seed gives the same bits, and `dumpsim run`
-//! gives the bits of the library's run, with its figures (the profile, the plan view, the descent and
-//! vertical sections).
+//! — the DEM and the fluid as two node processes over DDS in lockstep, or in one process — gives
+//! the bits of the library's run, with its figures (the profile, the plan view, the descent and
+//! vertical sections) and a recording that replays into a 3D Rerun view.
 
+use dumpsim::cosim::driver::{NoClock, Quiet};
 use dumpsim::cosim::dump3::run_dump3;
 use dumpsim::scenario::barge::EndReason;
 use dumpsim::scenario::Scenario;
@@ -21,7 +23,7 @@ fn tiny(seed: u64) -> Scenario {
 fn a_3d_dump_rests_on_the_floor_with_its_whole_load_and_repeats_its_bits() {
     let s = tiny(1);
     let workers = || dumpsim::threads::workers(Some(1)).unwrap();
-    let a = run_dump3(&s, workers(), &mut |_| {}).unwrap();
+    let a = run_dump3(&s, workers(), &mut Quiet, &mut NoClock).unwrap();
     assert_eq!(a.spheres, 60);
     assert_eq!(a.ended_by, EndReason::Rest, "t = {}", a.simulated_time);
     assert_eq!(a.released, 60);
@@ -34,40 +36,31 @@ fn a_3d_dump_rests_on_the_floor_with_its_whole_load_and_repeats_its_bits() {
     assert!(top > 0.003 && top < 0.02, "highest cell {top} m");
     // The deposit lies around the barge, not swept to a tank end.
     assert!((a.deposit.profile.center - 0.15).abs() < 0.02);
-    let b = run_dump3(&s, workers(), &mut |_| {}).unwrap();
+    let b = run_dump3(&s, workers(), &mut Quiet, &mut NoClock).unwrap();
     assert_eq!((&a.digest, &a.fluid_digest), (&b.digest, &b.fluid_digest));
-    let other = run_dump3(&tiny(2), workers(), &mut |_| {}).unwrap();
+    let other = run_dump3(&tiny(2), workers(), &mut Quiet, &mut NoClock).unwrap();
     assert_ne!(a.digest, other.digest, "another seed, another load");
 }
 
 #[test]
-fn dumpsim_run_of_a_3d_scenario_gives_the_library_bits_and_its_figures() {
+fn dumpsim_run_of_a_3d_scenario_as_nodes_gives_the_library_bits_figures_and_a_3d_view() {
     let d = crate::common::fresh_dir("3d-run");
     let f = d.join("tiny.toml");
     // The 2D file with the dimensions given on the command line.
     std::fs::write(&f, TINY.replace("dimensions = 3\n", "")).unwrap();
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_dumpsim"))
-        .args([
-            "run",
-            "--dimensions",
-            "3",
-            "--quiet",
-            "--no-record",
-            "--threads",
-            "2",
-        ])
-        .arg("--scenario")
-        .arg(&f)
-        .arg("--out")
-        .arg(d.join("run"))
-        .output()
-        .unwrap();
-    let text = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{text}\n{}",
-        String::from_utf8_lossy(&out.stderr)
+    let rec = d.join("tiny.mcap");
+    // The nodes over DDS, in a network namespace of their own.
+    let (ok, text) = crate::common::in_netns_domain(
+        83,
+        &format!(
+            "{} run --dimensions 3 --quiet --threads 2 --record {} --scenario {} --out {}",
+            env!("CARGO_BIN_EXE_dumpsim"),
+            rec.display(),
+            f.display(),
+            d.join("run").display()
+        ),
     );
+    assert!(ok, "{text}");
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(d.join("run/summary.json")).unwrap())
             .unwrap();
@@ -75,7 +68,8 @@ fn dumpsim_run_of_a_3d_scenario_gives_the_library_bits_and_its_figures() {
     let lib = run_dump3(
         &tiny(1),
         dumpsim::threads::workers(Some(1)).unwrap(),
-        &mut |_| {},
+        &mut Quiet,
+        &mut NoClock,
     )
     .unwrap();
     assert_eq!(summary["outcome"]["digest"], lib.digest.as_str());
@@ -111,26 +105,49 @@ fn dumpsim_run_of_a_3d_scenario_gives_the_library_bits_and_its_figures() {
         "{text}{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    // A node-only flag is refused with the reason.
+    // In one process: the same bits.
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_dumpsim"))
-        .args([
-            "run",
-            "--dimensions",
-            "3",
-            "--namespace",
-            "/x",
-            "--scenario",
-        ])
+        .args(["run", "--dimensions", "3", "--quiet", "--in-process"])
+        .args(["--no-record", "--no-snapshots", "--scenario"])
         .arg(&f)
         .arg("--out")
-        .arg(d.join("refused"))
+        .arg(d.join("in-process"))
         .output()
         .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
     assert!(
-        !out.status.success() && err.contains("--namespace") && err.contains("one process"),
-        "{err}"
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
     );
+    let one: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("in-process/summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(one["outcome"]["digest"], lib.digest.as_str());
+    assert_eq!(one["outcome"]["fluid_digest"], lib.fluid_digest.as_str());
+    // The recording replays into a 3D view: the spheres in 3D with their radii, the section's
+    // flow and the deposit seen from above.
+    let rrd = d.join("tiny.rrd");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_dumpsim"))
+        .args(["replay", "--quiet"])
+        .arg(&rec)
+        .arg("--save")
+        .arg(&rrd)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let rows = crate::common::rrd_rows(&rrd);
+    let has = |path: &str, arch: &str| {
+        rows.get(&(path.to_string(), arch.to_string()))
+            .copied()
+            .unwrap_or(0)
+    };
+    assert!(has("/world3d/grains", "Points3D") > 10, "{rows:?}");
+    assert!(has("/world/fluid/velocity", "Arrows2D") > 0, "{rows:?}");
+    assert!(has("/deposit_map/thickness", "Image") > 0, "{rows:?}");
 }
 
 #[test]
@@ -163,7 +180,13 @@ fn a_3d_sweep_over_tank_lengths_runs_each_length_with_its_load() {
         assert_eq!(r["spheres"].as_u64(), Some(spheres));
         let mut s = tiny(1);
         s.tank.length = len;
-        let o = run_dump3(&s, dumpsim::threads::workers(Some(1)).unwrap(), &mut |_| {}).unwrap();
+        let o = run_dump3(
+            &s,
+            dumpsim::threads::workers(Some(1)).unwrap(),
+            &mut Quiet,
+            &mut NoClock,
+        )
+        .unwrap();
         assert_eq!(r["outcome"]["digest"], o.digest.as_str(), "L_y = {len}");
         assert_eq!(
             r["widths_m"]["span95"].as_f64().unwrap(),

@@ -2,7 +2,7 @@
 //! still-water node on every point and fails a deliberately broken node (examples/broken_fluid_node)
 //! on the point it breaks, with the reason; `dumpsim run --fluid still` as two processes ends where
 //! the one-process DEM-in-still-water run (`--coupling none`) ends, to the bit; `--fluid-cmd` runs
-//! any command as the fluid node.
+//! any command as the fluid node. The Python example passes a 3D run's check too.
 //!
 //! Each run is inside its own `unshare --net` namespace with its own ROS_DOMAIN_ID.
 
@@ -18,6 +18,9 @@ use std::path::PathBuf;
 const EXE: &str = env!("CARGO_BIN_EXE_dumpsim");
 const SMALL: &str =
     "name = \"swap\"\n[grains]\ncount = 60\n[run]\nend_time = 0.3\n[fluid]\ncell_size = 0.01\n";
+
+/// 60 spheres in 4 cm of water, a 1.2 cm periodic slice (3D).
+const THREE_D: &str = "name = \"swap-3d\"\ndimensions = 3\n[water]\ndepth = 0.04\n[tank]\nwidth = 0.3\nlength = 0.012\n[barge]\ncenter = 0.15\n[grains]\ncount = 15\n";
 
 fn broken() -> PathBuf {
     // Cargo builds the examples for `cargo test`, next to the binary.
@@ -196,6 +199,18 @@ fn the_python_example_node_passes_and_runs_the_dump() {
         &format!(
             "{EXE} check-fluid-node --scenario {} --end-time 0.02 --fluid-cmd '{} --scenario {{scenario}} --namespace {{namespace}}'",
             f.display(),
+            python_node()
+        ),
+    );
+    assert!(ok && out.contains("7 of 7 points passed"), "{out}");
+    // A 3D run (contract version 4: the states carry y, the answers v), point by point.
+    let f3 = d.join("three.toml");
+    std::fs::write(&f3, THREE_D).unwrap();
+    let (ok, out) = in_namespace(
+        77,
+        &format!(
+            "{EXE} check-fluid-node --scenario {} --end-time 0.02 --fluid-cmd '{} --scenario {{scenario}} --namespace {{namespace}}'",
+            f3.display(),
             python_node()
         ),
     );

@@ -220,6 +220,7 @@ fn malformed_cdr_is_refused_by_field_in_the_decoders_and_both_endpoints() {
         fluid_fx: vec![0.0; n],
         fluid_fz: vec![0.0; n],
         contact_fz: vec![0.0; n],
+        ..GrainStates::default()
     };
     let samples = FluidSampleSet {
         version: CONTRACT_VERSION,
@@ -230,6 +231,7 @@ fn malformed_cdr_is_refused_by_field_in_the_decoders_and_both_endpoints() {
         u: vec![0.0; n],
         w: vec![0.0; n],
         density: vec![998.2; n],
+        v: vec![],
     };
     let mutate = |b: &[u8], rng: &mut SplitMix64| -> Vec<u8> {
         let mut v = b.to_vec();
@@ -285,7 +287,7 @@ fn malformed_cdr_is_refused_by_field_in_the_decoders_and_both_endpoints() {
         let r = catch_unwind(|| {
             FluidSampleSet::from_cdr(&bad).map(|m| {
                 let mut de = DemEndpoint::new();
-                de.on_samples(m.step, || m.validate(n))
+                de.on_samples(m.step, || m.validate(n, 2))
                     .map(|_| ())
                     .map_err(|e| e.to_string())
             })

@@ -66,9 +66,9 @@ fn every_recorded_schema_declares_the_fields_its_codec_writes() {
 
 #[test]
 fn grain_states_cdr_bytes_are_pinned() {
-    // Contract version 3: a part of two grains from grain 4 of a step of 10.
+    // Contract version 4: a part of two grains from grain 4 of a step of 10.
     let m = GrainStates {
-        version: 3,
+        version: 4,
         step: 2,
         time: 0.5,
         first: 4,
@@ -77,25 +77,35 @@ fn grain_states_cdr_bytes_are_pinned() {
         x: vec![1.0, 2.0],
         ..Default::default()
     };
-    #[rustfmt::skip]
-    let expected: Vec<u8> = [
-        vec![0x00, 0x01, 0x00, 0x00],                         // encapsulation: CDR little-endian
-        vec![3, 0, 0, 0],                                     // version (offset 0)
-        vec![0, 0, 0, 0],                                     // padding to 8
-        vec![2, 0, 0, 0, 0, 0, 0, 0],                         // step (offset 8)
-        vec![0, 0, 0, 0, 0, 0, 0xE0, 0x3F],                   // time = 0.5 (offset 16)
-        vec![4, 0, 0, 0],                                     // first (offset 24)
-        vec![10, 0, 0, 0],                                    // total (offset 28)
-        vec![2, 0, 0, 0, 7, 0, 0, 0, 9, 0, 0, 0],             // ids: count 2, 7, 9 (offset 32)
-        vec![2, 0, 0, 0],                                     // x: count 2 (offset 44), then aligned at 48
-        vec![0, 0, 0, 0, 0, 0, 0xF0, 0x3F],                   // 1.0
-        vec![0, 0, 0, 0, 0, 0, 0x00, 0x40],                   // 2.0
-        vec![0; 4 * 9],                                       // nine empty sequences: count 0 each
-    ]
-    .concat();
+    let head = |version: u8| -> Vec<u8> {
+        #[rustfmt::skip]
+        let h = [
+            vec![0x00, 0x01, 0x00, 0x00],                     // encapsulation: CDR little-endian
+            vec![version, 0, 0, 0],                           // version (offset 0)
+            vec![0, 0, 0, 0],                                 // padding to 8
+            vec![2, 0, 0, 0, 0, 0, 0, 0],                     // step (offset 8)
+            vec![0, 0, 0, 0, 0, 0, 0xE0, 0x3F],               // time = 0.5 (offset 16)
+            vec![4, 0, 0, 0],                                 // first (offset 24)
+            vec![10, 0, 0, 0],                                // total (offset 28)
+            vec![2, 0, 0, 0, 7, 0, 0, 0, 9, 0, 0, 0],         // ids: count 2, 7, 9 (offset 32)
+            vec![2, 0, 0, 0],                                 // x: count 2 (offset 44), then aligned at 48
+            vec![0, 0, 0, 0, 0, 0, 0xF0, 0x3F],               // 1.0
+            vec![0, 0, 0, 0, 0, 0, 0x00, 0x40],               // 2.0
+            vec![0; 4 * 9],                                   // nine empty sequences: count 0 each
+        ]
+        .concat();
+        h
+    };
+    // Version 4 appends y, vy, spin_x, spin_y, spin_z and fluid_fy: six more empty sequences.
+    let expected = [head(4), vec![0; 4 * 6]].concat();
     assert_eq!(m.to_cdr(), expected);
     assert_eq!(GrainStates::from_cdr(&expected).unwrap(), m);
     assert_eq!(decode_grain_states(&expected).unwrap(), m);
+    // A version-3 recording (2D, without the six) still decodes, to the same 2D message.
+    let v3 = decode_grain_states(&head(3)).unwrap();
+    assert_eq!(v3, GrainStates { version: 3, ..m });
+    // The version-4 layout refuses the version-3 bytes: they end where its fields go on.
+    assert!(GrainStates::from_cdr(&head(3)).is_err());
 }
 
 #[test]
@@ -159,6 +169,7 @@ fn truncated_or_foreign_bytes_are_refused_with_a_reason() {
         u: vec![0.1; 4],
         w: vec![0.0; 4],
         density: vec![1000.0; 4],
+        ..Default::default()
     };
     let b = s.to_cdr();
     for cut in [0, 3, 10, b.len() / 2, b.len() - 1] {
@@ -229,6 +240,7 @@ fn every_message_type_round_trips_and_gives_the_same_bytes_by_the_serde_route() 
         fluid_fx: vec![1e-6; 3],
         fluid_fz: vec![2e-6; 3],
         contact_fz: vec![0.0, 1e-4, 2e-4],
+        ..Default::default()
     });
     serde_route_gives_our_bytes(&FluidSampleSet {
         version: CONTRACT_VERSION,
@@ -239,6 +251,7 @@ fn every_message_type_round_trips_and_gives_the_same_bytes_by_the_serde_route() 
         u: vec![0.1, -0.1],
         w: vec![0.0, 0.2],
         density: vec![1000.0, 1100.0],
+        ..Default::default()
     });
     serde_route_gives_our_bytes(&FluidField {
         version: CONTRACT_VERSION,
@@ -252,6 +265,7 @@ fn every_message_type_round_trips_and_gives_the_same_bytes_by_the_serde_route() 
         w: vec![0.0, -0.1, 0.0, 0.1],
         pressure: vec![1.0, 2.0],
         density: vec![1000.0, 1010.0],
+        ..Default::default()
     });
     // Strings: an odd length (padding after the terminating zero) and an empty one.
     serde_route_gives_our_bytes(&Hello {

@@ -29,6 +29,7 @@ fn states(n: usize) -> GrainStates {
         fluid_fx: (0..n).map(|k| f(k, 1.3e-5)).collect(),
         fluid_fz: (0..n).map(|k| f(k + 1, 2.1e-4)).collect(),
         contact_fz: vec![0.0; n],
+        ..Default::default()
     }
 }
 

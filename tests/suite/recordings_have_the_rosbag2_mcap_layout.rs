@@ -39,6 +39,7 @@ fn grains(step: u64, n: usize) -> GrainStates {
         fluid_fx: f(6),
         fluid_fz: f(7),
         contact_fz: f(8),
+        ..Default::default()
     }
 }
 
@@ -52,13 +53,14 @@ fn samples(step: u64, n: usize) -> FluidSampleSet {
         u: vec![0.01 * step as f64; n],
         w: vec![-0.02; n],
         density: vec![1000.5; n],
+        ..Default::default()
     }
 }
 
 fn field(step: u64) -> FluidField {
     let (nx, nz) = (4usize, 3usize);
     FluidField {
-        version: 1,
+        version: dumpsim::cosim::messages::CONTRACT_VERSION,
         step,
         time: step as f64 * 0.005,
         nx: nx as u32,
@@ -69,6 +71,7 @@ fn field(step: u64) -> FluidField {
         w: (0..nx * (nz + 1)).map(|i| -(i as f64)).collect(),
         pressure: vec![1.5; nx * nz],
         density: vec![1001.0; nx * nz],
+        ..Default::default()
     }
 }
 

@@ -16,28 +16,23 @@ pub(super) fn bench_dump3(
     depths: &[f64],
     threads: Option<usize>,
 ) -> anyhow::Result<()> {
-    use dumpsim::cosim::driver::{Clock, TimeSplit};
+    use dumpsim::cosim::driver::Clock;
     let workers = dumpsim::threads::workers(threads)?;
     for &d in depths {
         let mut s = scenario.clone();
         s.water.depth = d;
         s.validate()?;
         let mut clock = crate::cli::common::WallClock::start();
-        let mut dump = dumpsim::cosim::dump3::Dump3::start(&s, workers.clone(), &mut |_| {})?;
-        let fill = clock.now();
-        let mut t = TimeSplit::default();
-        let end = loop {
-            let (end, split) = dump.advance_timed(&mut clock)?;
-            t.dem += split.dem;
-            t.fluid += split.fluid;
-            t.coupling += split.coupling;
-            if let Some(e) = end {
-                break e;
-            }
-        };
-        let o = dump.outcome(end);
+        let o = dumpsim::cosim::dump3::run_dump3(
+            &s,
+            workers.clone(),
+            &mut dumpsim::cosim::driver::Quiet,
+            &mut clock,
+        )?;
         let wall = clock.now();
-        let other = wall - fill - t.dem - t.fluid - t.coupling;
+        let t = o.time;
+        // The driver's clock runs from step 0: what comes before it is the fill.
+        let fill = wall - t.dem - t.fluid - t.coupling;
         let [nx, ny, nz] = o.cells;
         println!(
             "dumpsim bench dump --dimensions 3: h = {d} m, {:?} coupling, {} thread(s), {} spheres, {nx} x {ny} x {nz} fluid cells: {:.3} s simulated ({:?}; 99 % at rest from {}) in {wall:.2} s wall, real-time factor {:.4}",
@@ -45,10 +40,10 @@ pub(super) fn bench_dump3(
         );
         let pc = |x: f64| 100.0 * x / wall;
         println!(
-            "  split: fill {fill:.2} s ({:.1} %), DEM {:.2} s ({:.1} %), fluid {:.2} s ({:.1} %), exchange {:.2} s ({:.1} %), other {other:.2} s",
+            "  split: fill {fill:.2} s ({:.1} %), DEM {:.2} s ({:.1} %), fluid {:.2} s ({:.1} %), exchange {:.2} s ({:.1} %)",
             pc(fill), t.dem, pc(t.dem), t.fluid, pc(t.fluid), t.coupling, pc(t.coupling)
         );
-        let fluid_steps = dump.system.fluid.step_count();
+        let fluid_steps = o.fluid_steps;
         println!(
             "  DEM: {} steps of {:.3e} s after the fill, {:.2} M particle-steps/s; fluid: {fluid_steps} steps, {:.3} M cell-steps/s; digests spheres {}, fluid {}",
             o.steps,
@@ -151,7 +146,7 @@ pub(super) fn bench_dump_nodes(
             "the run at h = {d} m failed; see {}",
             out.display()
         );
-        let dem: dumpsim::nodes::DemNodeOutcome = node_report(&out, "dem.json")?;
+        let dem = NodeRun::read(&out, s.dimensions)?;
         let fluid: dumpsim::nodes::FluidNodeOutcome = node_report(&out, "fluid.json")?;
         let (dem_s, wait_s, fluid_s, answer_s) =
             (dem.compute_s, dem.wait_s, fluid.compute_s, fluid.answer_s);
@@ -166,11 +161,12 @@ pub(super) fn bench_dump_nodes(
         let fill_s = dem.fill_s;
         let other = (wall - dem_s - wait_s - fill_s).max(0.0);
         let overlapped = (fluid_s - answer_s).max(0.0);
-        let (simulated, grains, steps) = (dem.dump.simulated_time, dem.dump.grains, dem.intervals);
+        let (simulated, grains, steps) = (dem.simulated_time, dem.grains, dem.intervals);
         let pct = |x: f64| 100.0 * x / wall;
         println!(
-            "dumpsim bench dump --nodes: h = {d} m, {grains} grains, two node processes: {simulated:.3} s simulated ({steps} coupling steps; 99 % at rest from {}) in {wall:.2} s wall, real-time factor {:.3}",
-            resting_99(dem.dump.resting_99),
+            "dumpsim bench dump --nodes: h = {d} m, {grains} {}, two node processes: {simulated:.3} s simulated ({steps} coupling steps; 99 % at rest from {}) in {wall:.2} s wall, real-time factor {:.3}",
+            if s.dimensions == 3 { "spheres (3D)" } else { "grains" },
+            resting_99(dem.resting_99),
             simulated / wall
         );
         println!(
@@ -186,7 +182,56 @@ pub(super) fn bench_dump_nodes(
             pct(other)
         );
         println!("  network: {}", udp_since(udp));
+        println!(
+            "  digests: grains {}, fluid {}",
+            dem.digest, fluid.report.fluid_digest
+        );
         let _ = std::fs::remove_dir_all(&dir);
     }
     Ok(())
+}
+
+/// What `bench dump --nodes` reads from the DEM node's `dem.json`, in 2D or 3D.
+struct NodeRun {
+    compute_s: f64,
+    wait_s: f64,
+    fill_s: f64,
+    intervals: u64,
+    simulated_time: f64,
+    grains: usize,
+    resting_99: Option<f64>,
+    digest: String,
+}
+
+impl NodeRun {
+    fn read(out: &std::path::Path, dimensions: u8) -> anyhow::Result<Self> {
+        use crate::cli::run::node_report;
+        use dumpsim::nodes::DemNodeOutcome;
+        Ok(if dimensions == 3 {
+            let d: DemNodeOutcome<dumpsim::cosim::dump3::Dump3Outcome> =
+                node_report(out, "dem.json")?;
+            NodeRun {
+                compute_s: d.compute_s,
+                wait_s: d.wait_s,
+                fill_s: d.fill_s,
+                intervals: d.intervals,
+                simulated_time: d.dump.simulated_time,
+                grains: d.dump.spheres,
+                resting_99: d.dump.resting_99,
+                digest: d.dump.digest,
+            }
+        } else {
+            let d: DemNodeOutcome = node_report(out, "dem.json")?;
+            NodeRun {
+                compute_s: d.compute_s,
+                wait_s: d.wait_s,
+                fill_s: d.fill_s,
+                intervals: d.intervals,
+                simulated_time: d.dump.simulated_time,
+                grains: d.dump.grains,
+                resting_99: d.dump.resting_99,
+                digest: d.dump.digest,
+            }
+        })
+    }
 }

@@ -204,11 +204,7 @@ pub fn bench(which: BenchWhich) -> anyhow::Result<()> {
             } else {
                 depths
             };
-            if s.dimensions == 3 {
-                anyhow::ensure!(
-                    !nodes,
-                    "--nodes: a 3D dump runs in one process so far (the 3D messages are not defined)"
-                );
+            if s.dimensions == 3 && !nodes {
                 return dump::bench_dump3(&s, &depths, threads);
             }
             if nodes {

@@ -20,7 +20,7 @@ pub(super) fn bench_transport(
         cfg.domain, cfg.discovery
     );
     let mut dem = DemLink::new(cfg.clone())?;
-    let per = cfg.part_grains();
+    let per = cfg.part_grains(dumpsim::cosim::messages::PART_GRAINS);
     let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     let stop2 = stop.clone();
     let cfg2 = cfg.clone();
@@ -41,6 +41,7 @@ pub(super) fn bench_transport(
                     u: vec![0.0; n],
                     w: vec![0.0; n],
                     density: vec![998.2; n],
+                    v: vec![],
                 };
                 publish_parts(&fl.samples, Topic::FluidSamples, m.parts(per))?;
             }
@@ -67,6 +68,7 @@ pub(super) fn bench_transport(
             fluid_fx: v.clone(),
             fluid_fz: v.clone(),
             contact_fz: v.clone(),
+            ..GrainStates::default()
         };
         let mut rtt = vec![];
         let warm = 10;

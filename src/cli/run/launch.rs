@@ -16,10 +16,10 @@ use std::process::{Child, Command, Stdio};
 use std::sync::mpsc::Receiver;
 use std::time::{Duration, Instant};
 
-/// What a run of the nodes gives back.
-pub(super) struct Launched {
+/// What a run of the nodes gives back (`O`: the run's outcome, [`CoupledOutcome`] in 2D).
+pub(super) struct Launched<O = CoupledOutcome> {
     /// The run's outcome, from the nodes' reports.
-    pub outcome: CoupledOutcome,
+    pub outcome: O,
     /// Wall time from the start of the nodes to their end (s).
     pub wall: f64,
     /// The recording, if one was made.
@@ -28,8 +28,18 @@ pub(super) struct Launched {
     pub namespace: String,
 }
 
-/// Starts the nodes, supervises them to the end and reads their outcome.
+/// Starts the nodes, supervises them to the end and reads their outcome (2D).
 pub(super) fn launch(args: &RunArgs, scenario: &Scenario, out: &Path) -> anyhow::Result<Launched> {
+    launch_with(args, scenario, out, collect)
+}
+
+/// Starts the nodes, supervises them to the end and reads their outcome with `collect`.
+pub(super) fn launch_with<O>(
+    args: &RunArgs,
+    scenario: &Scenario,
+    out: &Path,
+    collect: fn(&RunArgs, &Scenario, &Path) -> anyhow::Result<O>,
+) -> anyhow::Result<Launched<O>> {
     let exe =
         std::env::current_exe().context("cannot find the dumpsim executable to start the nodes")?;
     let scen = out.join("scenario.toml");
@@ -329,7 +339,12 @@ fn fluid_command(
 /// warm across the serial hand-overs.
 fn pinned_cpu(args: &RunArgs, scenario: &Scenario) -> Option<usize> {
     let threads = args.threads.unwrap_or_else(dumpsim::threads::available);
-    let uses_threads = threads > 1 && scenario.grains.count > dumpsim::dem::GRAIN_CHUNK;
+    let grains = if scenario.dimensions == 3 {
+        dumpsim::scenario::barge3::sphere_count(scenario)
+    } else {
+        scenario.grains.count
+    };
+    let uses_threads = threads > 1 && grains > dumpsim::dem::GRAIN_CHUNK;
     (!args.no_pin
         && !uses_threads
         && scenario.coupling.exchange == dumpsim::scenario::Exchange::Serial)
@@ -373,6 +388,9 @@ fn follow_progress(
 /// After a stop: `summary-partial.json` from the DEM node's `dem-partial.json` (the fluid node
 /// reports nothing when stopped), or `None` when the DEM stopped before the dump.
 fn partial_summary(scenario: &Scenario, out: &Path) -> Option<PathBuf> {
+    if scenario.dimensions == 3 {
+        return super::three::partial_summary(scenario, out);
+    }
     let d: DemNodeOutcome = node_report(out, "dem-partial.json").ok()?;
     let wall = d.fill_s + d.compute_s + d.wait_s;
     let f = no_fluid_report(d.intervals, "n/a (the fluid node was stopped)");
@@ -387,14 +405,16 @@ fn partial_summary(scenario: &Scenario, out: &Path) -> Option<PathBuf> {
 }
 
 /// What stands in for the fluid node's report when there is none (a user's node, a stopped one).
-fn no_fluid_report(steps: u64, why: &str) -> FluidNodeOutcome {
+pub(super) fn no_fluid_report(steps: u64, why: &str) -> FluidNodeOutcome {
     FluidNodeOutcome {
         steps,
-        fluid_steps: 0,
-        fluid_digest: why.into(),
-        mean_pressure_iterations: 0.0,
-        fluid_cells: (0, 0),
-        clipped_cells: 0,
+        report: dumpsim::cosim::driver::FluidReport {
+            fluid_steps: 0,
+            mean_pressure_iterations: 0.0,
+            cells: vec![],
+            clipped_cells: 0,
+            fluid_digest: why.into(),
+        },
         compute_s: 0.0,
         answer_s: 0.0,
     }
@@ -408,11 +428,14 @@ fn coupled(scenario: &Scenario, d: DemNodeOutcome, f: FluidNodeOutcome) -> Coupl
         mode: scenario.coupling.mode,
         intervals: d.intervals,
         substeps: d.substeps,
-        fluid_steps: f.fluid_steps,
-        mean_pressure_iterations: f.mean_pressure_iterations,
-        fluid_cells: f.fluid_cells,
-        clipped_cells: f.clipped_cells,
-        fluid_digest: f.fluid_digest,
+        fluid_steps: f.report.fluid_steps,
+        mean_pressure_iterations: f.report.mean_pressure_iterations,
+        fluid_cells: match f.report.cells[..] {
+            [nx, nz] => (nx, nz),
+            _ => (0, 0),
+        },
+        clipped_cells: f.report.clipped_cells,
+        fluid_digest: f.report.fluid_digest,
         time: Default::default(),
     }
 }

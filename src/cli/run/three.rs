@@ -1,12 +1,14 @@
-//! `dumpsim run` of a 3D scenario (`dimensions = 3`): the coupled dump in one process
-//! ([`dumpsim::cosim::dump3`]), with `summary.json`, the profile across the barge, the descent and
-//! the plan view of the deposit.
+//! `dumpsim run` of a 3D scenario (`dimensions = 3`): the coupled dump as two node processes (or in
+//! one, `--in-process`; [`dumpsim::cosim::dump3`]), with the recording, `summary.json`, the
+//! profile across the barge, the descent, the plan view of the deposit and vertical sections.
 
-use super::RunArgs;
+use super::{DrawSection, RunArgs};
 use crate::cli::common::{bar, WallClock};
 use anyhow::Context;
-use dumpsim::cosim::driver::Clock;
-use dumpsim::cosim::dump3::{Dump3, Dump3Outcome};
+use dumpsim::cosim::driver::{Clock, DemPart, Observer, TimeSplit};
+use dumpsim::cosim::dump3::{Dump3Error, Dump3Outcome};
+use dumpsim::cosim::side3::{DemSide3, FluidSide3};
+use dumpsim::nodes::{DemNodeOutcome, FluidNodeOutcome};
 use dumpsim::report::{Descent, ProfileCurve};
 use dumpsim::scenario::barge3::Progress;
 use dumpsim::scenario::Scenario;
@@ -28,74 +30,113 @@ struct Summary3<'a> {
     real_time_factor: f64,
 }
 
-/// Refuses the flags of a node run, which a 3D run does not have yet.
-fn refuse_node_flags(args: &RunArgs) -> anyhow::Result<()> {
-    let given = [
-        ("--keystore", args.keystore.is_some()),
-        ("--fluid-cmd", args.fluid_cmd.is_some()),
-        ("--namespace", args.namespace.is_some()),
-        ("--discovery", args.discovery.is_some()),
-    ];
-    if let Some((flag, _)) = given.iter().find(|g| g.1) {
-        anyhow::bail!(
-            "{flag} is a flag of the node run; a 3D scenario (dimensions = 3) runs in one process so far: leave it out"
-        );
-    }
-    Ok(())
-}
-
-/// Runs the 3D dump of `scenario` into `out`.
+/// Runs the 3D dump of `scenario` into `out`: as two node processes (the default, as in 2D) or
+/// in one process (`--in-process`), recorded unless `--no-record`.
 pub fn run(args: &RunArgs, scenario: &Scenario, out: &Path) -> anyhow::Result<()> {
-    refuse_node_flags(args)?;
-    if !args.no_record {
-        eprintln!(
-            "note: a 3D run writes no recording yet (the 3D message contract is not defined); the summary and figures are in {}",
-            out.display()
+    let lb = dumpsim::scenario::barge3::barge_length(scenario);
+    let spheres = dumpsim::scenario::barge3::sphere_count(scenario);
+    if !args.in_process {
+        tracing::info!(scenario = %scenario.name, spheres, out = %out.display(), "3D barge dump, as two nodes");
+        let run = super::launch::launch_with(args, scenario, out, collect3)?;
+        let note = format!(
+            "  (DEM and fluid ran as two ROS 2 node processes, namespace {}; logs dem.log and fluid.log)",
+            run.namespace
+        );
+        let figures = super::launch::snapshot_files(out);
+        return finish(
+            scenario,
+            &run.outcome,
+            run.wall,
+            out,
+            figures,
+            run.recorded,
+            Some(&note),
+            lb,
         );
     }
-    let lb = dumpsim::scenario::barge3::barge_length(scenario);
-    tracing::info!(scenario = %scenario.name, spheres = dumpsim::scenario::barge3::sphere_count(scenario), out = %out.display(), "3D barge dump, in process");
+    tracing::info!(scenario = %scenario.name, spheres, out = %out.display(), "3D barge dump, in process");
     crate::cli::signals::install();
     let mut clock = WallClock::start();
-    let pb = bar(args.quiet);
-    let mut progress = |p: Progress| {
-        pb.set_prefix(p.phase);
-        pb.set_position((p.time / p.end * 1000.0).min(1000.0) as u64);
-        pb.set_message(format!("t = {:.3} s", p.time));
-    };
-    let workers = dumpsim::threads::workers(args.threads)?;
-    let mut dump = Dump3::start(scenario, workers, &mut progress)?;
-    let mut snaps: Vec<f64> = args.snapshots.clone();
-    snaps.sort_by(|a, b| a.total_cmp(b));
-    let mut written = Vec::new();
-    let (outcome, stopped) = loop {
-        let end = dump.advance()?;
-        let t = dump.time();
-        while snaps.first().is_some_and(|&next| t + 1e-9 >= next) {
-            let next = snaps.remove(0);
-            let stem = out.join(format!("snapshot-{:05}ms", (next * 1000.0).round() as u64));
-            match snapshot(scenario, &dump, t, &stem) {
-                Ok(f) => written.extend(f),
-                Err(e) => tracing::warn!("snapshot at {next} s not written: {e:#}"),
-            }
-        }
-        if let Some(reason) = end {
-            break (dump.outcome(reason), false);
-        }
-        progress(Progress {
-            phase: "dump",
-            time: dump.time(),
-            end: scenario.run.end_time,
-        });
-        if crate::cli::signals::stop_requested() {
-            break (
-                dump.outcome(dumpsim::scenario::barge::EndReason::EndTime),
-                true,
+    let mut obs = super::Watch::new(bar(args.quiet), args.snapshots.clone(), out.to_path_buf());
+    let rec_path = super::recording_path(args, scenario);
+    let mut recorder = crate::cli::record::InProcessRecorder::new(
+        scenario,
+        rec_path.as_deref(),
+        &args.recording,
+        20,
+    )?;
+    let result = dumpsim::cosim::dump3::run_dump3(
+        scenario,
+        dumpsim::threads::workers(args.threads)?,
+        &mut crate::cli::record::Both(&mut obs, &mut recorder),
+        &mut clock,
+    );
+    let recorded = recorder.finish();
+    obs.bar.finish_and_clear();
+    let outcome = match result {
+        Ok(o) => o,
+        Err(Dump3Error::Stopped { source, partial }) => {
+            super::report_recording(&recorded);
+            let path = write_summary(scenario, &partial, clock.now(), out, true, lb)?;
+            anyhow::bail!(
+                "the run stopped: {source}; what it computed until then is in {}",
+                path.display()
             );
         }
+        Err(e) => return Err(e.into()),
     };
-    pb.finish_and_clear();
-    let wall = clock.now();
+    let figures = std::mem::take(&mut obs.snaps.written);
+    finish(
+        scenario,
+        &outcome,
+        clock.now(),
+        out,
+        figures,
+        recorded,
+        None,
+        lb,
+    )
+}
+
+/// The end of a 3D run: `summary.json`, the summary on the terminal, the figures and the
+/// recording.
+#[allow(clippy::too_many_arguments)]
+fn finish(
+    scenario: &Scenario,
+    outcome: &Dump3Outcome,
+    wall: f64,
+    out: &Path,
+    mut written: Vec<PathBuf>,
+    recorded: anyhow::Result<Option<dumpsim::record::RecordingSummary>>,
+    note: Option<&str>,
+    lb: f64,
+) -> anyhow::Result<()> {
+    let path = write_summary(scenario, outcome, wall, out, false, lb)?;
+    std::fs::write(out.join("scenario.toml"), scenario.to_toml())
+        .with_context(|| format!("cannot write the scenario into {}", out.display()))?;
+    print_summary(scenario, outcome, wall, lb);
+    if let Some(n) = note {
+        println!("{n}");
+    }
+    println!("summary written to {}", path.display());
+    written.extend(figures(scenario, outcome, out));
+    written.sort();
+    for f in &written {
+        println!("figure written to {}", f.display());
+    }
+    super::report_recording(&recorded);
+    recorded.map(|_| ())
+}
+
+/// Writes `summary.json` (or, for a run stopped before its end, `summary-partial.json`).
+fn write_summary(
+    scenario: &Scenario,
+    outcome: &Dump3Outcome,
+    wall: f64,
+    out: &Path,
+    stopped: bool,
+    lb: f64,
+) -> anyhow::Result<PathBuf> {
     let summary = Summary3 {
         scenario: &scenario.name,
         dimensions: 3,
@@ -103,7 +144,7 @@ pub fn run(args: &RunArgs, scenario: &Scenario, out: &Path) -> anyhow::Result<()
         tank_length_m: scenario.tank.length,
         barge_length_m: lb,
         stopped,
-        outcome: &outcome,
+        outcome,
         wall_time_s: wall,
         real_time_factor: outcome.simulated_time / wall,
     };
@@ -115,44 +156,96 @@ pub fn run(args: &RunArgs, scenario: &Scenario, out: &Path) -> anyhow::Result<()
     let path = out.join(name);
     std::fs::write(&path, serde_json::to_string_pretty(&summary)?)
         .with_context(|| format!("cannot write {}", path.display()))?;
-    std::fs::write(out.join("scenario.toml"), scenario.to_toml())
-        .with_context(|| format!("cannot write the scenario into {}", out.display()))?;
-    print_summary(&summary);
-    println!("summary written to {}", path.display());
-    written.extend(figures(scenario, &outcome, out));
-    written.sort();
-    for f in &written {
-        println!("figure written to {}", f.display());
-    }
-    if stopped {
-        anyhow::bail!(
-            "the run was stopped at t = {:.3} s; what it computed until then is in {}",
-            outcome.simulated_time,
-            path.display()
-        );
-    }
-    Ok(())
+    Ok(path)
 }
 
-/// A vertical section at time `t`: every sphere projected on x–z, and the flow (u, w) in the cells
-/// of the tank's middle in y, as the speed under the grains and arrows.
-fn snapshot(s: &Scenario, dump: &Dump3, t: f64, stem: &Path) -> anyhow::Result<Vec<PathBuf>> {
-    let fl = &dump.system.fluid;
-    let g = &dump.system.dem.grains;
-    let grains: Vec<(f64, f64, f64)> = (0..g.len())
-        .map(|i| (g.position[i].x, g.position[i].z, g.radius[i]))
-        .collect();
-    let [nx, ny, nz] = fl.grid.cells;
-    let [dx, _, dz] = fl.grid.size;
-    let j = (ny / 2) as isize;
-    let centre = |i: usize, k: usize| {
-        let (ii, kk) = (i as isize, k as isize);
-        (
-            0.5 * (fl.vel[0].at(ii, j, kk) + fl.vel[0].at(ii + 1, j, kk)),
-            0.5 * (fl.vel[2].at(ii, j, kk) + fl.vel[2].at(ii, j, kk + 1)),
-        )
+/// The 3D run's outcome from the nodes' `dem.json` and `fluid.json` (a user's fluid node
+/// reports nothing): the DEM's, with the fluid's digest and steps, and the wall time split into
+/// the DEM's computing, the fluid's and the exchange (what the DEM waited beyond the fluid's
+/// answers).
+fn collect3(args: &RunArgs, _s: &Scenario, out: &Path) -> anyhow::Result<Dump3Outcome> {
+    let d: DemNodeOutcome<Dump3Outcome> = super::launch::node_report(out, "dem.json")?;
+    let f: FluidNodeOutcome = match &args.fluid_cmd {
+        None => super::launch::node_report(out, "fluid.json")?,
+        Some(_) => super::launch::no_fluid_report(d.intervals, "n/a (external fluid node)"),
     };
-    super::draw_section(s, &grains, (nx, nz), (dx, dz), centre, t, stem)
+    Ok(merged(d, f))
+}
+
+/// The DEM node's 3D outcome completed by the fluid node's report.
+fn merged(d: DemNodeOutcome<Dump3Outcome>, f: FluidNodeOutcome) -> Dump3Outcome {
+    let mut o = d.dump;
+    o.fluid_digest = f.report.fluid_digest;
+    o.fluid_steps = f.report.fluid_steps;
+    o.time = TimeSplit {
+        dem: d.compute_s,
+        fluid: f.answer_s,
+        coupling: (d.wait_s - f.answer_s).max(0.0),
+    };
+    o
+}
+
+/// After a stop of the nodes: `summary-partial.json` from the DEM node's `dem-partial.json`, or
+/// `None` when the DEM stopped before the dump.
+pub(super) fn partial_summary(scenario: &Scenario, out: &Path) -> Option<PathBuf> {
+    let d: DemNodeOutcome<Dump3Outcome> =
+        super::launch::node_report(out, "dem-partial.json").ok()?;
+    let wall = d.fill_s + d.compute_s + d.wait_s;
+    let f = super::launch::no_fluid_report(d.intervals, "n/a (the fluid node was stopped)");
+    let lb = dumpsim::scenario::barge3::barge_length(scenario);
+    match write_summary(scenario, &merged(d, f), wall, out, true, lb) {
+        Ok(p) => Some(p),
+        Err(e) => {
+            tracing::warn!("partial summary not written: {e:#}");
+            None
+        }
+    }
+}
+
+impl DrawSection for FluidSide3 {
+    /// A vertical section: every sphere projected on x–z, and the flow (u, w) in the cells of the
+    /// tank's middle in y, as the speed under the grains and arrows.
+    fn draw(
+        &self,
+        s: &Scenario,
+        grains: &[(f64, f64, f64)],
+        t: f64,
+        stem: &Path,
+    ) -> anyhow::Result<Vec<PathBuf>> {
+        let fl = &self.fluid;
+        let [nx, ny, nz] = fl.grid.cells;
+        let [dx, _, dz] = fl.grid.size;
+        let j = (ny / 2) as isize;
+        let centre = |i: usize, k: usize| {
+            let (ii, kk) = (i as isize, k as isize);
+            (
+                0.5 * (fl.vel[0].at(ii, j, kk) + fl.vel[0].at(ii + 1, j, kk)),
+                0.5 * (fl.vel[2].at(ii, j, kk) + fl.vel[2].at(ii, j, kk + 1)),
+            )
+        };
+        super::draw_section(s, grains, (nx, nz), (dx, dz), centre, t, stem)
+    }
+}
+
+impl Observer<DemSide3, FluidSide3> for super::Watch {
+    fn interval(&mut self, step: u64, dem: &DemSide3, fluid: &FluidSide3) {
+        let g = &dem.world.grains;
+        let grains = || {
+            (0..g.len())
+                .map(|i| (g.position[i].x, g.position[i].z, g.radius[i]))
+                .collect()
+        };
+        self.snaps
+            .due(dem.time_of(step), dem.scenario(), grains, fluid);
+    }
+
+    fn stop_requested(&self) -> bool {
+        crate::cli::signals::stop_requested()
+    }
+
+    fn progress(&mut self, p: Progress) {
+        self.show(p);
+    }
 }
 
 /// The profile, descent and plan-view figures (a figure that fails is a warning).
@@ -190,8 +283,18 @@ fn figures(s: &Scenario, o: &Dump3Outcome, out: &Path) -> Vec<PathBuf> {
     files
 }
 
-fn print_summary(s: &Summary3) {
-    let o = s.outcome;
+fn print_summary(sc: &Scenario, o: &Dump3Outcome, wall: f64, lb: f64) {
+    let s = Summary3 {
+        scenario: &sc.name,
+        dimensions: 3,
+        depth_m: sc.water.depth,
+        tank_length_m: sc.tank.length,
+        barge_length_m: lb,
+        stopped: false,
+        outcome: o,
+        wall_time_s: wall,
+        real_time_factor: o.simulated_time / wall,
+    };
     let w = &o.deposit.profile.widths;
     println!(
         "dumpsim run — scenario {} in 3D (h = {} m, tank {} cm long in y, barge {} cm)",

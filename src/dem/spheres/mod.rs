@@ -454,10 +454,19 @@ impl SphereWorld {
 
     /// Advances `n` steps.
     pub fn steps(&mut self, n: u64) -> Result<(), DemError> {
-        for _ in 0..n {
-            self.step()?;
-        }
-        Ok(())
+        // Handed to the workers once (as the 2D DEM side does): each stage's jobs then start on
+        // the pool's own threads instead of being sent to them from this one, stage by stage.
+        let workers = self.workers.clone();
+        let mut result = Ok(());
+        workers.install(&mut || {
+            for _ in 0..n {
+                if let Err(e) = self.step() {
+                    result = Err(e);
+                    return;
+                }
+            }
+        });
+        result
     }
 
     /// Finds each sphere's wall candidates: the walls closer than its radius plus the skin.
@@ -549,14 +558,14 @@ impl SphereWorld {
         Ok(())
     }
 
-    /// The law for every listed pair, rows cut into jobs of [`CHUNK`] grains: each pair's force on
+    /// The law for every listed pair, rows cut into jobs of [`chunk`] grains: each pair's force on
     /// its row grain and moments on both go to the pair's slot; returns the pairs carrying force.
     fn pair_stage(&mut self, law: &Law) -> usize {
         let g = &self.grains;
         let periodic = self.params.periodic_y;
         let constants = &self.pair_constants;
         let p = &mut self.pairs;
-        let rows = work::chunk_bounds(g.len(), CHUNK);
+        let rows = work::chunk_bounds(g.len(), chunk(g.len()));
         let offsets: Vec<usize> = rows.iter().map(|&r| p.start[r]).collect();
         p.out.resize(p.partner.len(), PairOut::default());
         let (start, partner) = (&p.start, &p.partner);
@@ -637,7 +646,7 @@ impl SphereWorld {
     fn reactions(&mut self) {
         let g = &mut self.grains;
         let p = &self.pairs;
-        let bounds = work::chunk_bounds(g.len(), CHUNK);
+        let bounds = work::chunk_bounds(g.len(), chunk(g.len()));
         let forces = work::split_at_bounds(&mut g.force, &bounds);
         let torques = work::split_at_bounds(&mut g.torque, &bounds);
         let jobs: Vec<work::Job<'_>> = forces
@@ -672,7 +681,7 @@ impl SphereWorld {
         self.workers.run(jobs);
     }
 
-    /// The law for every sphere–wall contact, in jobs of [`CHUNK`] spheres; returns the contacts
+    /// The law for every sphere–wall contact, in jobs of [`chunk`] spheres; returns the contacts
     /// carrying force.
     fn wall_stage(&mut self, law: &Law) -> usize {
         let g = &mut self.grains;
@@ -680,7 +689,7 @@ impl SphereWorld {
         let (candidates, wall_start) = (&self.wall_candidates, &self.wall_start);
         let wall_constants = &self.wall_constants;
         let old = std::mem::take(&mut self.wall_contacts);
-        let bounds = work::chunk_bounds(g.len(), CHUNK);
+        let bounds = work::chunk_bounds(g.len(), chunk(g.len()));
         // Each job's share of last step's contacts (they are in sphere order).
         let cut: Vec<usize> = bounds
             .iter()
@@ -763,13 +772,13 @@ impl SphereWorld {
     }
 
     /// Symplectic Euler for every sphere (docs/model.md §1.2 with the sphere's A and V), in jobs of
-    /// [`CHUNK`] spheres; the first sphere (by index) that fails a check is the error.
+    /// [`chunk`] spheres; the first sphere (by index) that fails a check is the error.
     fn integrate(&mut self) -> Result<(), DemError> {
         let (dt, gz) = (self.params.dt, -self.params.gravity);
         let (step, time) = (self.step, self.time);
         let (medium, periodic) = (&self.params.medium, self.params.periodic_y);
         let g = &mut self.grains;
-        let bounds = work::chunk_bounds(g.len(), CHUNK);
+        let bounds = work::chunk_bounds(g.len(), chunk(g.len()));
         let fluid = self.fluid.as_ref();
         if self.fluid_impulse.len() != g.len() {
             self.fluid_impulse.resize(g.len(), Vector3::zeros());
@@ -885,9 +894,20 @@ impl SphereWorld {
     }
 }
 
-/// Spheres a job of the pair, reaction, wall and integration stages takes: the jobs depend on the
-/// sphere count only, never on the number of threads, so neither do the bits.
+/// About the spheres a job of the pair, reaction, wall and integration stages takes ([`chunk`]).
 const CHUNK: usize = 1024;
+
+/// Spheres a job takes for `n` spheres: [`CHUNK`], evened out so that a load of several chunks
+/// makes a multiple of four equal jobs (2,500 spheres: four jobs of 625, not 1,024 + 1,024 + 452,
+/// where one of two threads waited for the other a third of each stage). The jobs depend on the
+/// sphere count only, never on the number of threads, so neither do the bits.
+fn chunk(n: usize) -> usize {
+    let jobs = n.div_ceil(CHUNK);
+    if jobs <= 1 {
+        return CHUNK;
+    }
+    n.div_ceil(jobs.div_ceil(4) * 4)
+}
 
 /// What the law gave one listed pair: the force on its row sphere (−force on the partner) and the
 /// moments on each.
@@ -987,6 +1007,30 @@ fn contact(
 mod tests {
     use super::*;
     use crate::math::vector3;
+
+    #[test]
+    fn jobs_of_several_chunks_come_in_fours_of_equal_size_and_cover_every_sphere() {
+        for n in [1usize, 60, 1024, 1025, 2500, 5000, 77_777, 1_000_000] {
+            let bounds = work::chunk_bounds(n, chunk(n));
+            let sizes: Vec<usize> = bounds.windows(2).map(|w| w[1] - w[0]).collect();
+            assert_eq!(sizes.iter().sum::<usize>(), n, "n = {n}");
+            if n > CHUNK {
+                assert_eq!(sizes.len() % 4, 0, "n = {n}: {} jobs", sizes.len());
+                let (lo, hi) = (sizes.iter().min().unwrap(), sizes.iter().max().unwrap());
+                // Equal but for the last job's remainder, and never much above a chunk.
+                assert!(
+                    hi - lo < sizes.len() && *hi <= CHUNK + 4,
+                    "n = {n}: {lo}..{hi}"
+                );
+            } else {
+                assert_eq!(sizes.len(), 1, "n = {n}");
+            }
+        }
+        assert_eq!(
+            work::chunk_bounds(2500, chunk(2500)),
+            vec![0, 625, 1250, 1875, 2500]
+        );
+    }
 
     #[test]
     fn history_turned_onto_the_contact_plane_keeps_its_magnitude() {

@@ -40,6 +40,51 @@ use crate::scenario::{CouplingMode, FluidModel, Scenario};
 
 const FACES: [Location3; 3] = [Location3::U, Location3::V, Location3::W];
 
+/// The grain states of coupling step `k` of `world` (coupling interval `interval`): positions,
+/// velocities and spin vectors, and the fluid force and vertical contact force averaged over the
+/// interval that ended (their impulses since the last call over `interval`; none at step 0).
+pub fn grain_states(world: &mut SphereWorld, k: u64, interval: Real) -> GrainStates {
+    let imp = world.take_fluid_impulse();
+    let carried = world.take_contact_impulse_z();
+    let g = &world.grains;
+    let inv = if k == 0 { 0.0 } else { 1.0 / interval };
+    let p = |f: fn(&Vector3) -> Real, v: &[Vector3]| v.iter().map(f).collect::<Vec<_>>();
+    GrainStates {
+        version: CONTRACT_VERSION,
+        step: k,
+        time: k as Real * interval,
+        first: 0,
+        total: g.len() as u32,
+        ids: g.id.clone(),
+        x: p(|v| v.x, &g.position),
+        y: p(|v| v.y, &g.position),
+        z: p(|v| v.z, &g.position),
+        vx: p(|v| v.x, &g.velocity),
+        vy: p(|v| v.y, &g.velocity),
+        vz: p(|v| v.z, &g.velocity),
+        omega: vec![],
+        spin_x: p(|v| v.x, &g.omega),
+        spin_y: p(|v| v.y, &g.omega),
+        spin_z: p(|v| v.z, &g.omega),
+        diameter: g.radius.iter().map(|r| 2.0 * r).collect(),
+        density: (0..g.len()).map(|i| g.density(i)).collect(),
+        fluid_fx: imp.iter().map(|f| f.x * inv).collect(),
+        fluid_fy: imp.iter().map(|f| f.y * inv).collect(),
+        fluid_fz: imp.iter().map(|f| f.z * inv).collect(),
+        contact_fz: carried.iter().map(|f| f * inv).collect(),
+    }
+}
+
+/// The samples of a message as the spheres take them.
+pub fn samples3(s: &FluidSampleSet) -> FluidSamples3 {
+    FluidSamples3 {
+        velocity: (0..s.u.len())
+            .map(|i| Vector3::new(s.u[i], s.v[i], s.w[i]))
+            .collect(),
+        density: s.density.clone(),
+    }
+}
+
 /// The DEM side of the 3D coupling.
 #[derive(Debug, Clone)]
 pub struct DemSide3 {
@@ -93,35 +138,7 @@ impl DemSide3 {
 
     /// The grain states of step `k` (the fluid force averaged over the interval that ended).
     pub fn states(&mut self, k: u64) -> GrainStates {
-        let imp = self.world.take_fluid_impulse();
-        let carried = self.world.take_contact_impulse_z();
-        let g = &self.world.grains;
-        let inv = if k == 0 { 0.0 } else { 1.0 / self.interval };
-        let p = |f: fn(&Vector3) -> Real, v: &[Vector3]| v.iter().map(f).collect::<Vec<_>>();
-        GrainStates {
-            version: CONTRACT_VERSION,
-            step: k,
-            time: k as Real * self.interval,
-            first: 0,
-            total: g.len() as u32,
-            ids: g.id.clone(),
-            x: p(|v| v.x, &g.position),
-            y: p(|v| v.y, &g.position),
-            z: p(|v| v.z, &g.position),
-            vx: p(|v| v.x, &g.velocity),
-            vy: p(|v| v.y, &g.velocity),
-            vz: p(|v| v.z, &g.velocity),
-            omega: vec![],
-            spin_x: p(|v| v.x, &g.omega),
-            spin_y: p(|v| v.y, &g.omega),
-            spin_z: p(|v| v.z, &g.omega),
-            diameter: g.radius.iter().map(|r| 2.0 * r).collect(),
-            density: (0..g.len()).map(|i| g.density(i)).collect(),
-            fluid_fx: imp.iter().map(|f| f.x * inv).collect(),
-            fluid_fy: imp.iter().map(|f| f.y * inv).collect(),
-            fluid_fz: imp.iter().map(|f| f.z * inv).collect(),
-            contact_fz: carried.iter().map(|f| f * inv).collect(),
-        }
+        grain_states(&mut self.world, k, self.interval)
     }
 
     /// One interval with the samples last received.
@@ -225,14 +242,8 @@ impl DemPart for DemSide3 {
     }
 
     fn receive(&mut self, s: &FluidSampleSet) -> Result<(), DumpError> {
-        let samples = FluidSamples3 {
-            velocity: (0..s.u.len())
-                .map(|i| Vector3::new(s.u[i], s.v[i], s.w[i]))
-                .collect(),
-            density: s.density.clone(),
-        };
         self.world
-            .set_fluid(Some(samples))
+            .set_fluid(Some(samples3(s)))
             .map_err(|e| DumpError::Dem {
                 phase: "dump",
                 source: e,
@@ -276,17 +287,30 @@ impl FluidSide3 {
     /// The fluid side of a 3D scenario: the tank below the water surface
     /// ([`super::dump3::fluid_for`]).
     pub fn from_scenario(s: &Scenario) -> Result<Self, FluidError> {
-        let fluid = super::dump3::fluid_for(s)?;
-        Ok(Self {
-            coupling: GridCoupling3::new(fluid.grid, s.grains.size.representative_diameter()),
+        let mut f = Self::new(
+            super::dump3::fluid_for(s)?,
+            s.grains.size.representative_diameter(),
+            s.coupling.interval,
+            s.water.depth,
+        );
+        f.mode = s.coupling.mode;
+        f.density_drag = s.coupling.density_drag;
+        Ok(f)
+    }
+
+    /// The fluid side of `fluid` for spheres of diameter about `d`, coupled in momentum mode every
+    /// `interval`, spheres above `surface` left out.
+    pub fn new(fluid: Fluid3, d: Real, interval: Real, surface: Real) -> Self {
+        Self {
+            coupling: GridCoupling3::new(fluid.grid, d),
             fluid,
-            mode: s.coupling.mode,
-            density_drag: s.coupling.density_drag,
-            interval: s.coupling.interval,
+            mode: CouplingMode::Momentum,
+            density_drag: true,
+            interval,
             fluid_steps: 0,
             clipped: 0,
-            surface: s.water.depth,
-        })
+            surface,
+        }
     }
 
     /// The fluid side for a model: [`FluidModel::Still`] switches the coupling off (no deposit, no

@@ -7,9 +7,9 @@
 //! (the mixture's excess mass is (ρs − ρw) V), none of it once resting on the floor.
 
 use crate::common::*;
+use dumpsim::cosim::side3::FluidSide3;
 use dumpsim::cosim::three::Coupled3;
 use dumpsim::coupling::drag::Medium;
-use dumpsim::coupling::three::GridCoupling3;
 use dumpsim::dem::contact_law::DampingCalibration;
 use dumpsim::dem::spheres::{PeriodicY, SphereParameters, SphereSet, SphereWorld, Wall3};
 use dumpsim::dem::wall::WallRole;
@@ -76,14 +76,9 @@ fn thrown_through_still_water(mode: CouplingMode, density_drag: bool) {
         .sum();
     let interval = 0.005;
     let dt = dem.params().dt;
-    let mut sys = Coupled3 {
-        dem,
-        fluid,
-        coupling: GridCoupling3::new(grid, D),
-        interval: (interval / dt).round() * dt,
-        mode,
-        density_drag,
-    };
+    let mut side = FluidSide3::new(fluid, D, (interval / dt).round() * dt, water.surface);
+    (side.mode, side.density_drag) = (mode, density_drag);
+    let mut sys = Coupled3::new(dem, side);
     let mut given = 0.0;
     for _ in 0..8 {
         let j = sys.interval().unwrap();
@@ -150,19 +145,19 @@ fn excess_mass_of_one_sphere(z: f64, floor: bool, intervals: usize) -> (f64, f64
     };
     let dem = SphereWorld::new(g, walls, params).unwrap();
     let dt = dem.params().dt;
-    let mut sys = Coupled3 {
-        dem,
+    let mut side = FluidSide3::new(
         fluid,
-        coupling: GridCoupling3::new(grid, D),
-        interval: (0.005 / dt).round() * dt,
-        mode: CouplingMode::Density,
-        density_drag: true,
-    };
+        D,
+        (0.005 / dt).round() * dt,
+        still_water(false).surface,
+    );
+    side.mode = CouplingMode::Density;
+    let mut sys = Coupled3::new(dem, side);
     for _ in 0..intervals {
         sys.interval().unwrap();
     }
     let cell: f64 = grid.size.iter().product();
-    let excess: f64 = dumpsim::cosim::three::interior(&sys.fluid.rho)
+    let excess: f64 = dumpsim::cosim::three::interior(&sys.fluid.fluid.rho)
         .iter()
         .map(|r| (r - 998.2) * cell)
         .sum();

@@ -50,6 +50,10 @@ pub struct SweepArgs {
     /// Output folder; default `runs/sweep-<UTC time>`.
     #[arg(long)]
     out: Option<PathBuf>,
+    /// 3D: run every case in 2D too (the same scenario with `dimensions = 2`: the same load per
+    /// unit barge length, the 2D μ_r), printed and drawn beside the 3D one.
+    #[arg(long)]
+    beside_2d: bool,
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
@@ -63,6 +67,8 @@ struct Case {
     cell: f64,
     /// The tank's length in y (3D; 0 in 2D).
     length: f64,
+    /// 2 or 3.
+    dims: u8,
 }
 
 impl Case {
@@ -76,11 +82,12 @@ impl Case {
             } else {
                 0.0
             },
+            dims: s.dimensions,
         }
     }
 
     /// The label of the case in the figure and the run names: the depth, and the load, the cell
-    /// size and the tank's length where they are swept.
+    /// size and the tank's length where they are swept (the dimension when both are run).
     fn label(&self, loads: bool, cells: bool, lengths: bool) -> String {
         let mut l = format!("h = {:.0} cm", self.depth * 100.0);
         if loads {
@@ -89,8 +96,10 @@ impl Case {
         if cells {
             l += &format!(", {} mm cells", self.cell * 1e3);
         }
-        if lengths {
-            l += &format!(", L_y = {} cm", self.length * 100.0);
+        if lengths && self.dims == 2 {
+            l += ", 2D";
+        } else if lengths {
+            l += &format!(", 3D, L_y = {} cm", self.length * 100.0);
         }
         l
     }
@@ -138,6 +147,10 @@ pub fn sweep(args: SweepArgs) -> anyhow::Result<()> {
         "--lengths sweeps the tank's length of a 3D scenario: give --dimensions 3 (or a scenario with dimensions = 3)"
     );
     anyhow::ensure!(
+        base.dimensions == 3 || !args.beside_2d,
+        "--beside-2d runs a 3D sweep's cases in 2D too: give --dimensions 3 (or a scenario with dimensions = 3)"
+    );
+    anyhow::ensure!(
         args.lengths.iter().all(|c| c.is_finite() && *c > 0.0),
         "--lengths takes positive lengths in m, e.g. 0.0125,0.025,0.05"
     );
@@ -146,7 +159,8 @@ pub fn sweep(args: SweepArgs) -> anyhow::Result<()> {
     } else {
         args.lengths.clone()
     };
-    let sweeps_lengths = lengths.len() > 1;
+    // Beside 2D, the label says which is which (as the length column of the table does).
+    let sweeps_lengths = lengths.len() > 1 || args.beside_2d;
     anyhow::ensure!(!args.depths.is_empty(), "--depths needs at least one depth");
     anyhow::ensure!(args.seeds >= 1, "--seeds must be at least 1");
     anyhow::ensure!(
@@ -177,22 +191,32 @@ pub fn sweep(args: SweepArgs) -> anyhow::Result<()> {
                 s0.tank.length = len;
                 s0.grains.count = ((base.grains.count as f64 * f).round() as usize).max(1);
                 dumpsim::scenario::barge::raise_walls_for_load(&mut s0);
-                let case = Case::of(&s0, f);
-                cases.push(case);
-                for k in 0..args.seeds {
-                    let mut s = s0.clone();
-                    s.grains.seed = base.grains.seed + k;
-                    s.name = format!(
-                        "{}-{}-seed{}",
-                        base.name,
-                        case.label(sweeps_loads, sweeps_cells, sweeps_lengths)
-                            .replace([' ', ',', '='], "")
-                            .replace('×', "x"),
-                        s.grains.seed
-                    );
-                    s.validate()
-                        .with_context(|| case.label(sweeps_loads, sweeps_cells, sweeps_lengths))?;
-                    scenarios.push((case, s));
+                let mut both = vec![s0.clone()];
+                if args.beside_2d && len == lengths[0] {
+                    let mut flat = s0.clone();
+                    flat.dimensions = 2;
+                    dumpsim::scenario::barge::raise_walls_for_load(&mut flat);
+                    both.push(flat);
+                }
+                for s0 in both {
+                    let case = Case::of(&s0, f);
+                    cases.push(case);
+                    for k in 0..args.seeds {
+                        let mut s = s0.clone();
+                        s.grains.seed = base.grains.seed + k;
+                        s.name = format!(
+                            "{}-{}-seed{}",
+                            base.name,
+                            case.label(sweeps_loads, sweeps_cells, sweeps_lengths)
+                                .replace([' ', ',', '='], "")
+                                .replace('×', "x"),
+                            s.grains.seed
+                        );
+                        s.validate().with_context(|| {
+                            case.label(sweeps_loads, sweeps_cells, sweeps_lengths)
+                        })?;
+                        scenarios.push((case, s));
+                    }
                 }
             }
         }
@@ -305,7 +329,7 @@ pub fn sweep(args: SweepArgs) -> anyhow::Result<()> {
             d * 100.0,
             case.load,
             case.cell * 1e3,
-            if base.dimensions == 3 {
+            if case.dims == 3 {
                 format!("{:.2}cm", case.length * 100.0)
             } else {
                 "2D".to_string()
@@ -332,7 +356,7 @@ pub fn sweep(args: SweepArgs) -> anyhow::Result<()> {
         let cm = |(m, sd): (f64, f64)| serde_json::json!({ "mean": m / 100.0, "sd": sd / 100.0 });
         table.push(serde_json::json!({
             "depth_m": d, "load_factor": case.load, "grains": grains, "cell_size_m": case.cell,
-            "dimensions": base.dimensions, "tank_length_m": (base.dimensions == 3).then_some(case.length),
+            "dimensions": case.dims, "tank_length_m": (case.dims == 3).then_some(case.length),
             "runs": runs.len(), "at_rest": rested.len(),
             "extent_m": cm(ext), "span95_m": cm(s95), "span1d_m": cm(s1d),
             "time_to_rest_s": (!rested.is_empty()).then(|| serde_json::json!({ "mean": tr, "sd": trsd })),
@@ -342,13 +366,13 @@ pub fn sweep(args: SweepArgs) -> anyhow::Result<()> {
         for (_, seed, o, wall, n, record) in &runs {
             json.push(serde_json::json!({
                 "depth_m": d, "load_factor": case.load, "grains": n, "cell_size_m": case.cell, "seed": seed, "widths_m": o.deposit.widths,
-                "dimensions": base.dimensions, "tank_length_m": (base.dimensions == 3).then_some(case.length), "spheres": o.spheres,
+                "dimensions": case.dims, "tank_length_m": (case.dims == 3).then_some(case.length), "spheres": o.spheres,
                 "max_thickness_m": o.deposit.max_thickness,
                 "paper_computed_m": paper.map(|p| p.1), "paper_measured_m": paper.and_then(|p| p.2),
                 "simulated_time_s": o.simulated_time, "ended_by": o.ended_by, "wall_time_s": wall,
                 "resting_99_s": o.resting_99,
                 "front_speed_m_per_s": o.front_speed,
-                if base.dimensions == 3 { "outcome" } else { "deposit" }: record,
+                if case.dims == 3 { "outcome" } else { "deposit" }: record,
             }));
         }
         panels.push(ProfilePanel {

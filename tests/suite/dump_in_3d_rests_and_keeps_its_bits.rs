@@ -157,7 +157,7 @@ fn a_3d_sweep_over_tank_lengths_runs_each_length_with_its_load() {
     std::fs::write(&f, TINY).unwrap();
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_dumpsim"))
         .args(["sweep", "--quiet", "--depths", "0.04", "--seeds", "1"])
-        .args(["--lengths", "0.012,0.015"])
+        .args(["--lengths", "0.012,0.015", "--beside-2d"])
         .arg("--scenario")
         .arg(&f)
         .arg("--out")
@@ -174,8 +174,22 @@ fn a_3d_sweep_over_tank_lengths_runs_each_length_with_its_load() {
     let runs: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(d.join("out/sweep.json")).unwrap()).unwrap();
     let runs = runs.as_array().unwrap();
-    assert_eq!(runs.len(), 2);
-    for (r, (len, spheres)) in runs.iter().zip([(0.012, 60), (0.015, 75)]) {
+    assert_eq!(runs.len(), 3, "two lengths in 3D and the first beside it in 2D");
+    let flat = &runs[1];
+    assert_eq!(flat["dimensions"].as_u64(), Some(2));
+    let mut s2 = tiny(1);
+    s2.dimensions = 2;
+    let o2 = dumpsim::cosim::driver::run_coupled(&s2, &mut Quiet, &mut NoClock).unwrap();
+    assert_eq!(
+        flat["widths_m"]["span95"].as_f64().unwrap(),
+        o2.dump.deposit.widths.span95,
+        "the 2D case is the same scenario in 2D"
+    );
+    assert!(text.contains("2D"), "{text}");
+    for (r, (len, spheres)) in [&runs[0], &runs[2]]
+        .into_iter()
+        .zip([(0.012, 60), (0.015, 75)])
+    {
         assert_eq!(r["tank_length_m"].as_f64(), Some(len));
         assert_eq!(r["spheres"].as_u64(), Some(spheres));
         let mut s = tiny(1);
@@ -193,7 +207,7 @@ fn a_3d_sweep_over_tank_lengths_runs_each_length_with_its_load() {
             o.deposit.profile.widths.span95
         );
     }
-    // A 2D sweep has no length to sweep.
+    // A 2D sweep has no length to sweep, nor a 2D run to put beside it.
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_dumpsim"))
         .args(["sweep", "--lengths", "0.02", "--out"])
         .arg(d.join("refused"))

@@ -174,7 +174,11 @@ fn a_3d_sweep_over_tank_lengths_runs_each_length_with_its_load() {
     let runs: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(d.join("out/sweep.json")).unwrap()).unwrap();
     let runs = runs.as_array().unwrap();
-    assert_eq!(runs.len(), 3, "two lengths in 3D and the first beside it in 2D");
+    assert_eq!(
+        runs.len(),
+        3,
+        "two lengths in 3D and the first beside it in 2D"
+    );
     let flat = &runs[1];
     assert_eq!(flat["dimensions"].as_u64(), Some(2));
     let mut s2 = tiny(1);

@@ -674,3 +674,62 @@ fn a_recording_of_a_run_with_whole_steps_states_their_qos() {
     // Channel records (summary) and bag information, grain states and fluid samples each.
     assert!(mentions(&parted) >= 4, "{}", mentions(&parted));
 }
+
+#[test]
+fn three_dimensional_messages_come_back_unchanged() {
+    // Contract version 4: the 3D arrays of the grain states, samples and field survive the file.
+    let n = 4;
+    let f = |k: usize| {
+        (0..n)
+            .map(|i| (i * 3 + k) as f64 * 1e-3)
+            .collect::<Vec<f64>>()
+    };
+    let states = GrainStates {
+        omega: vec![],
+        y: f(11),
+        vy: f(12),
+        spin_x: f(13),
+        spin_y: f(14),
+        spin_z: f(15),
+        fluid_fy: f(16),
+        ..grains(0, n)
+    };
+    let smp = FluidSampleSet {
+        v: f(17),
+        ..samples(0, n)
+    };
+    let (nx, ny, nz) = (3usize, 2usize, 2usize);
+    let fld = FluidField {
+        version: dumpsim::cosim::messages::CONTRACT_VERSION,
+        step: 0,
+        time: 0.0,
+        nx: nx as u32,
+        nz: nz as u32,
+        dx: 0.005,
+        dz: 0.005,
+        u: (0..(nx + 1) * ny * nz).map(|i| i as f64).collect(),
+        w: (0..nx * ny * (nz + 1)).map(|i| -(i as f64)).collect(),
+        pressure: vec![1.5; nx * ny * nz],
+        density: vec![1001.0; nx * ny * nz],
+        ny: ny as u32,
+        dy: 0.005,
+        periodic_y: 1,
+        v: (0..nx * ny * nz).map(|i| 0.5 * i as f64).collect(),
+    };
+    let msgs = vec![
+        Recorded::GrainStates(states),
+        Recorded::FluidSamples(smp),
+        Recorded::FluidField(fld),
+    ];
+    let (bytes, _) = write(&msgs, Decimation::default());
+    let (items, r) = read_all(&bytes);
+    assert!(r.complete && r.truncated.is_none());
+    let back: Vec<Recorded> = items
+        .into_iter()
+        .filter_map(|i| match i {
+            ReadItem::Message { message, .. } => Some(message),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(back, msgs);
+}

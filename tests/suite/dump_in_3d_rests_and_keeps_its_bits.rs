@@ -3,7 +3,8 @@
 //! the end, the deposit holding the whole load; the same seed gives the same bits, and `dumpsim run`
 //! — the DEM and the fluid as two node processes over DDS in lockstep, or in one process — gives
 //! the bits of the library's run, with its figures (the profile, the plan view, the descent and
-//! vertical sections) and a recording that replays into a 3D Rerun view.
+//! vertical sections) and a recording that replays into a 3D Rerun view and, fed to a fluid node,
+//! gets the recorded samples back to the bit.
 
 use dumpsim::cosim::driver::{NoClock, Quiet};
 use dumpsim::cosim::dump3::run_dump3;
@@ -148,6 +149,17 @@ fn dumpsim_run_of_a_3d_scenario_as_nodes_gives_the_library_bits_figures_and_a_3d
     assert!(has("/world3d/grains", "Points3D") > 10, "{rows:?}");
     assert!(has("/world/fluid/velocity", "Arrows2D") > 0, "{rows:?}");
     assert!(has("/deposit_map/thickness", "Image") > 0, "{rows:?}");
+    // Fed back to a fluid node, the recorded 3D grain states get the recorded samples, v too.
+    let exe = env!("CARGO_BIN_EXE_dumpsim");
+    let (ok, text) = crate::common::in_netns_domain(
+        84,
+        &format!(
+            "{exe} replay-node {} --expect-identical --fluid-cmd '{exe} node fluid --scenario {{scenario}} --namespace {{namespace}}'",
+            rec.display()
+        ),
+    );
+    assert!(ok && text.contains("bit-identical"), "{text}");
+    assert!(text.contains("difference| in v"), "{text}");
 }
 
 #[test]

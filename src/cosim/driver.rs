@@ -219,19 +219,10 @@ impl DemSide {
                 self.advance()?;
                 DemDone::Advanced
             }
-            DemCommand::CheckEnd(k) => match self.check_end() {
-                None => DemDone::Continue(endpoint.continue_after(k)),
-                Some(reason) => DemDone::End {
-                    commands: endpoint.finish(k),
-                    finish: Finish {
-                        version: CONTRACT_VERSION,
-                        step: k,
-                        time: self.time_of(k),
-                        reason: reason.into(),
-                    },
-                    reason,
-                },
-            },
+            DemCommand::CheckEnd(k) => {
+                let end = self.check_end();
+                DemDone::after_check(end, k, self.time_of(k), endpoint)
+            }
         })
     }
 
@@ -329,6 +320,31 @@ pub enum DemDone {
         /// Why the run ended.
         reason: EndReason,
     },
+}
+
+impl DemDone {
+    /// What `CheckEnd(k)` gives once the side has decided: go on, or end for `end` with the final
+    /// message of step `k` at simulated time `time` (either dimension).
+    pub fn after_check(
+        end: Option<EndReason>,
+        k: u64,
+        time: Real,
+        endpoint: &mut DemEndpoint,
+    ) -> DemDone {
+        match end {
+            None => DemDone::Continue(endpoint.continue_after(k)),
+            Some(reason) => DemDone::End {
+                commands: endpoint.finish(k),
+                finish: Finish {
+                    version: CONTRACT_VERSION,
+                    step: k,
+                    time,
+                    reason: reason.into(),
+                },
+                reason,
+            },
+        }
+    }
 }
 
 /// Result of a coupled run.

@@ -25,7 +25,7 @@
 
 use super::driver::{DemDone, DemPart, FluidPart, FluidReport};
 use super::fluid_side::unsupported;
-use super::messages::{Finish, FluidField, FluidSampleSet, GrainStates, CONTRACT_VERSION};
+use super::messages::{FluidField, FluidSampleSet, GrainStates, CONTRACT_VERSION};
 use super::protocol::{DemCommand, DemEndpoint, FluidCommand};
 use super::three::{interior, set_interior};
 use crate::analysis::{self, CloudSample};
@@ -225,19 +225,10 @@ impl DemPart for DemSide3 {
                 self.advance()?;
                 DemDone::Advanced
             }
-            DemCommand::CheckEnd(k) => match self.check_end() {
-                None => DemDone::Continue(endpoint.continue_after(k)),
-                Some(reason) => DemDone::End {
-                    commands: endpoint.finish(k),
-                    finish: Finish {
-                        version: CONTRACT_VERSION,
-                        step: k,
-                        time: self.time_of(k),
-                        reason: reason.into(),
-                    },
-                    reason,
-                },
-            },
+            DemCommand::CheckEnd(k) => {
+                let end = self.check_end();
+                DemDone::after_check(end, k, self.time_of(k), endpoint)
+            }
         })
     }
 

@@ -463,22 +463,18 @@ pub fn run_released_on(
     let mut dem = DemSide::new(dump, s.coupling.interval)?;
     let mut fluid = FluidSide::from_scenario(s)?;
     let run = drive(&mut dem, &mut fluid, s, obs, clock);
-    let (nx, nz) = (fluid.fluid.grid.nx, fluid.fluid.grid.nz);
+    let r = fluid.report();
     let outcome = CoupledOutcome {
         fill,
         dump: dem.outcome(run.ended),
         mode: s.coupling.mode,
         intervals: dem.step,
         substeps: dem.substeps,
-        fluid_steps: fluid.fluid_steps,
-        mean_pressure_iterations: if fluid.fluid_steps > 0 {
-            fluid.pressure_iterations as f64 / fluid.fluid_steps as f64
-        } else {
-            0.0
-        },
-        fluid_cells: (nx, nz),
-        clipped_cells: fluid.clipped,
-        fluid_digest: fluid_digest(&fluid),
+        fluid_steps: r.fluid_steps,
+        mean_pressure_iterations: r.mean_pressure_iterations,
+        fluid_cells: (fluid.fluid.grid.nx, fluid.fluid.grid.nz),
+        clipped_cells: r.clipped_cells,
+        fluid_digest: r.fluid_digest,
         time: run.split,
     };
     match run.result {

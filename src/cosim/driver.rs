@@ -8,6 +8,7 @@
 //!
 //! Timing is measured through an injected [`Clock`] so that this module reads no clock itself.
 
+use super::checkpoint::{Checkpoint, CheckpointError, FluidSideState, Side};
 use super::fluid_side::{CouplingMode, FluidSide};
 use super::messages::{Finish, FluidSampleSet, GrainStates, CONTRACT_VERSION};
 use super::protocol::{
@@ -35,6 +36,9 @@ pub enum CoupledError {
     /// Exchange.
     #[error("coupling: {0}")]
     Protocol(#[from] ProtocolError),
+    /// A checkpoint that cannot be written or resumed from.
+    #[error("checkpoint: {0}")]
+    Checkpoint(#[from] CheckpointError),
     /// The observer asked the run to stop (Ctrl-C on the command line).
     #[error("stopped on request after coupling step {step}")]
     Interrupted {
@@ -97,6 +101,17 @@ pub trait DemPart {
     fn grains(&self) -> usize;
     /// DEM sub-steps per coupling interval.
     fn substeps(&self) -> u64;
+    /// The side's whole state, encoded, at the cut of a checkpoint ([`super::checkpoint`]: after
+    /// the interval that ended at step k, before `CheckEnd(k)`).
+    fn save(&self) -> Result<Vec<u8>, CheckpointError>;
+    /// The side a [`DemPart::save`] of a run of scenario `s` encoded, its DEM jobs on `workers`.
+    fn load(
+        payload: &[u8],
+        s: &Scenario,
+        workers: crate::work::SharedWorkers,
+    ) -> Result<Self, CheckpointError>
+    where
+        Self: Sized;
 }
 
 /// The fluid side of the lockstep as the driver and the fluid node see it, in 2D ([`FluidSide`])
@@ -113,6 +128,11 @@ pub trait FluidPart {
     fn field(&mut self, step: u64, time: Real) -> super::messages::FluidField;
     /// What the fluid did: steps, solver iterations, grid, digest.
     fn report(&self) -> FluidReport;
+    /// The side's state, encoded, at the cut of a checkpoint ([`super::checkpoint`]: after the
+    /// samples of step k − 1, awaiting the grain states of step k).
+    fn save(&self) -> Result<Vec<u8>, CheckpointError>;
+    /// Puts back a [`FluidPart::save`] onto this side, built from the same scenario.
+    fn restore(&mut self, payload: &[u8]) -> Result<(), CheckpointError>;
 }
 
 /// What a fluid side reports at the end of a run.
@@ -131,10 +151,12 @@ pub struct FluidReport {
 }
 
 /// The DEM side of the coupling.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct DemSide {
     /// The dump (filled and released).
     pub dump: BargeDump,
+    /// How the load settled before the release.
+    pub fill: FillReport,
     /// Sub-steps per interval.
     pub substeps: u64,
     /// Interval (s).
@@ -148,8 +170,8 @@ pub struct DemSide {
 }
 
 impl DemSide {
-    /// Takes a filled and released dump; sets Δt_DEM = Δt_f / n.
-    pub fn new(mut dump: BargeDump, interval: Real) -> Result<Self, DumpError> {
+    /// Takes a filled and released dump and the report of its fill; sets Δt_DEM = Δt_f / n.
+    pub fn new(mut dump: BargeDump, fill: FillReport, interval: Real) -> Result<Self, DumpError> {
         let dt = dump.world.parameters().dt;
         let substeps = (interval / dt).ceil().max(1.0) as u64;
         dump.world
@@ -163,6 +185,7 @@ impl DemSide {
         let series = vec![dump.sample()];
         Ok(Self {
             dump,
+            fill,
             substeps,
             interval,
             samples: FluidSamples::still(n, rw),
@@ -394,6 +417,13 @@ pub trait Observer<D = DemSide, F = FluidSide> {
     fn field(&mut self, _m: &super::messages::FluidField) {}
     /// The final message.
     fn finished(&mut self, _m: &Finish) {}
+    /// Checkpoints are handed to [`Observer::checkpoint`] every this many coupling steps (0:
+    /// never).
+    fn checkpoint_every(&self) -> u64 {
+        0
+    }
+    /// The two sides' checkpoints of one step ([`super::checkpoint`]).
+    fn checkpoint(&mut self, _dem: &Checkpoint, _fluid: &Checkpoint) {}
     /// Asked after every interval: true stops the run there, with what it computed so far
     /// ([`CoupledError::Stopped`] around [`CoupledError::Interrupted`]).
     fn stop_requested(&self) -> bool {
@@ -460,12 +490,68 @@ pub fn run_released_on(
 ) -> Result<CoupledOutcome, CoupledError> {
     dump.world.set_workers(workers);
     let s = &dump.scenario().clone();
-    let mut dem = DemSide::new(dump, s.coupling.interval)?;
+    let mut dem = DemSide::new(dump, fill, s.coupling.interval)?;
     let mut fluid = FluidSide::from_scenario(s)?;
     let run = drive(&mut dem, &mut fluid, s, obs, clock);
+    coupled_outcome(s, &dem, &fluid, run)
+}
+
+/// Resumes the coupled dump of scenario `s` in one process from a pair of checkpoints of the same
+/// step ([`super::checkpoint`]), the DEM's jobs on `workers`: the outcome is the uninterrupted
+/// run's, bit for bit. Checkpoints of another scenario, contract, physics or dimension are refused.
+pub fn resume_coupled(
+    s: &Scenario,
+    dem_cp: &Checkpoint,
+    fluid_cp: &Checkpoint,
+    obs: &mut dyn Observer,
+    clock: &mut dyn Clock,
+    workers: crate::work::SharedWorkers,
+) -> Result<CoupledOutcome, CoupledError> {
+    let (mut dem, mut fluid, from) = resumed_sides::<DemSide, FluidSide>(
+        s,
+        dem_cp,
+        fluid_cp,
+        FluidSide::from_scenario(s)?,
+        workers,
+    )?;
+    let run = drive_from(&mut dem, &mut fluid, s, obs, clock, from);
+    coupled_outcome(s, &dem, &fluid, run)
+}
+
+/// The two sides restored from checkpoints of one step, each checked against `s`, the fluid onto
+/// `fresh` (built from `s`); and the step to go on from.
+pub fn resumed_sides<D: DemPart, F: FluidPart>(
+    s: &Scenario,
+    dem_cp: &Checkpoint,
+    fluid_cp: &Checkpoint,
+    mut fresh: F,
+    workers: crate::work::SharedWorkers,
+) -> Result<(D, F, u64), CheckpointError> {
+    dem_cp.check(s, Side::Dem, D::DIMENSIONS)?;
+    fluid_cp.check(s, Side::Fluid, D::DIMENSIONS)?;
+    if dem_cp.step != fluid_cp.step {
+        return Err(CheckpointError::Payload {
+            side: "fluid",
+            reason: format!(
+                "the fluid's checkpoint is of step {}, the DEM's of step {}",
+                fluid_cp.step, dem_cp.step
+            ),
+        });
+    }
+    let dem = D::load(&dem_cp.payload, s, workers)?;
+    fresh.restore(&fluid_cp.payload)?;
+    Ok((dem, fresh, dem_cp.step))
+}
+
+fn coupled_outcome(
+    s: &Scenario,
+    dem: &DemSide,
+    fluid: &FluidSide,
+    run: Driven,
+) -> Result<CoupledOutcome, CoupledError> {
     let r = fluid.report();
     let outcome = CoupledOutcome {
-        fill,
+        fill: dem.fill.clone(),
         dump: dem.outcome(run.ended),
         mode: s.coupling.mode,
         intervals: dem.step,
@@ -507,15 +593,33 @@ pub fn drive<D: DemPart, F: FluidPart>(
     obs: &mut dyn Observer<D, F>,
     clock: &mut dyn Clock,
 ) -> Driven {
+    drive_from(dem, fluid, s, obs, clock, 0)
+}
+
+/// [`drive`] from coupling step `from`: 0 for a fresh run, or the step of the checkpoints the two
+/// sides were restored from (the DEM then starts with `CheckEnd(from)`, the fluid awaits the grain
+/// states of step `from`).
+pub fn drive_from<D: DemPart, F: FluidPart>(
+    dem: &mut D,
+    fluid: &mut F,
+    s: &Scenario,
+    obs: &mut dyn Observer<D, F>,
+    clock: &mut dyn Clock,
+    from: u64,
+) -> Driven {
     let n = dem.grains();
     let mut de = DemEndpoint::new();
-    let mut fe = FluidEndpoint::new(s.coupling.exchange);
+    let mut fe = FluidEndpoint::resumed(s.coupling.exchange, from);
     let mut split = TimeSplit::default();
     let mut to_fluid: Option<GrainStates> = None;
     let mut to_dem: Option<FluidSampleSet> = None;
     let mut finish: Option<Finish> = None;
     let mut ended = EndReason::EndTime;
-    let mut pending: Vec<DemCommand> = de.begin();
+    let mut pending: Vec<DemCommand> = if from == 0 {
+        de.begin()
+    } else {
+        vec![DemCommand::CheckEnd(from)]
+    };
     let end_time = s.run.end_time;
     let mut t0 = clock.now();
     let mut run = || -> Result<(), CoupledError> {
@@ -534,6 +638,17 @@ pub fn drive<D: DemPart, F: FluidPart>(
                         });
                         if obs.stop_requested() {
                             return Err(CoupledError::Interrupted { step: k });
+                        }
+                        let every = obs.checkpoint_every();
+                        if every > 0 && k % every == 0 {
+                            let time = dem.time_of(k);
+                            let d =
+                                Checkpoint::new(Side::Dem, D::DIMENSIONS, k, time, s, dem.save()?);
+                            let f = fluid.save()?;
+                            obs.checkpoint(
+                                &d,
+                                &Checkpoint::new(Side::Fluid, D::DIMENSIONS, k, time, s, f),
+                            );
                         }
                     }
                     let t = clock.now();
@@ -648,6 +763,19 @@ impl DemPart for DemSide {
     fn substeps(&self) -> u64 {
         self.substeps
     }
+    fn save(&self) -> Result<Vec<u8>, CheckpointError> {
+        super::checkpoint::encode(Side::Dem, self)
+    }
+    fn load(
+        payload: &[u8],
+        s: &Scenario,
+        workers: crate::work::SharedWorkers,
+    ) -> Result<Self, CheckpointError> {
+        let mut d: DemSide = super::checkpoint::decode(Side::Dem, payload)?;
+        d.dump.world.set_workers(workers);
+        d.dump.set_scenario(s.clone());
+        Ok(d)
+    }
 }
 
 impl FluidPart for FluidSide {
@@ -673,5 +801,22 @@ impl FluidPart for FluidSide {
             clipped_cells: self.clipped,
             fluid_digest: fluid_digest(self),
         }
+    }
+    fn save(&self) -> Result<Vec<u8>, CheckpointError> {
+        super::checkpoint::encode(
+            Side::Fluid,
+            &FluidSideState {
+                fluid: self.fluid.state(),
+                clipped: self.clipped,
+                fluid_steps: self.fluid_steps,
+                pressure_iterations: self.pressure_iterations,
+            },
+        )
+    }
+    fn restore(&mut self, payload: &[u8]) -> Result<(), CheckpointError> {
+        let fluid = &mut self.fluid;
+        (self.clipped, self.fluid_steps, self.pressure_iterations) =
+            FluidSideState::restore_with(payload, |st| fluid.restore(st))?;
+        Ok(())
     }
 }

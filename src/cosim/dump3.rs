@@ -9,7 +9,9 @@
 //! `run.rest_fraction` of the spheres slower than `run.rest_speed` for `run.rest_duration`, checked
 //! after every interval; the time series is sampled every `run.sample_interval`.
 
-use super::driver::{drive, Clock, CoupledError, FluidPart, Observer, TimeSplit};
+use super::checkpoint::{Checkpoint, CheckpointError};
+use super::driver::{drive, drive_from, resumed_sides, Clock, CoupledError, Driven, FluidPart};
+use super::driver::{Observer, TimeSplit};
 use super::side3::{DemSide3, FluidSide3};
 use crate::analysis::{CloudSample, Deposit3};
 use crate::fluid::three::{Fluid3, Fluid3Parameters, Grid3, Walls3};
@@ -30,6 +32,9 @@ pub enum Dump3Error {
     /// The fluid could not be built.
     #[error("the 3D fluid: {0}")]
     Fluid(#[from] FluidError),
+    /// Checkpoints that cannot be resumed from.
+    #[error("checkpoint: {0}")]
+    Checkpoint(#[from] CheckpointError),
     /// The run stopped part-way (a side failed, or a stop was asked for); what it had computed
     /// until then is kept.
     #[error("{source}")]
@@ -142,7 +147,28 @@ pub fn run_dump3(
 ) -> Result<Dump3Outcome, Dump3Error> {
     let (mut dem, mut fluid) = start3(s, workers, &mut |p| obs.progress(p))?;
     let run = drive(&mut dem, &mut fluid, s, obs, clock);
-    let outcome = outcome_of(&dem, &fluid, run.ended, run.split);
+    finished(&dem, &fluid, run)
+}
+
+/// Resumes a 3D dump in one process from a pair of checkpoints of one step
+/// ([`crate::cosim::checkpoint`]): the outcome is the uninterrupted run's, bit for bit.
+pub fn resume_dump3(
+    s: &Scenario,
+    dem_cp: &Checkpoint,
+    fluid_cp: &Checkpoint,
+    workers: SharedWorkers,
+    obs: &mut dyn Observer<DemSide3, FluidSide3>,
+    clock: &mut dyn Clock,
+) -> Result<Dump3Outcome, Dump3Error> {
+    let fresh = FluidSide3::from_scenario(s)?;
+    let (mut dem, mut fluid, from) =
+        resumed_sides::<DemSide3, FluidSide3>(s, dem_cp, fluid_cp, fresh, workers)?;
+    let run = drive_from(&mut dem, &mut fluid, s, obs, clock, from);
+    finished(&dem, &fluid, run)
+}
+
+fn finished(dem: &DemSide3, fluid: &FluidSide3, run: Driven) -> Result<Dump3Outcome, Dump3Error> {
+    let outcome = outcome_of(dem, fluid, run.ended, run.split);
     match run.result {
         Ok(()) => Ok(outcome),
         Err(e) => Err(Dump3Error::Stopped {

@@ -336,6 +336,14 @@ impl FluidEndpoint {
         }
     }
 
+    /// A fluid endpoint that awaits the grain states of step `from` (0: a fresh run; otherwise the
+    /// step of the checkpoint its side was restored from).
+    pub fn resumed(exchange: Exchange, from: u64) -> Self {
+        let mut e = Self::new(exchange);
+        e.gate.awaiting = from;
+        e
+    }
+
     /// Grain states of `step` arrived.
     pub fn on_states(
         &mut self,

@@ -23,6 +23,7 @@
 //!
 //! Spheres whose centre is above the water surface take no part (u = 0 and ρw at them).
 
+use super::checkpoint::{self, CheckpointError, FluidSideState, Side};
 use super::driver::{DemDone, DemPart, FluidPart, FluidReport};
 use super::fluid_side::unsupported;
 use super::messages::{FluidField, FluidSampleSet, GrainStates, CONTRACT_VERSION};
@@ -86,10 +87,12 @@ pub fn samples3(s: &FluidSampleSet) -> FluidSamples3 {
 }
 
 /// The DEM side of the 3D coupling.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct DemSide3 {
     /// The spheres (filled and released).
     pub world: SphereWorld,
+    /// Not in a checkpoint's payload: the scenario is checked by its digest and handed back.
+    #[serde(skip)]
     scenario: Scenario,
     /// How the load settled before the release.
     pub fill: FillReport,
@@ -251,6 +254,21 @@ impl DemPart for DemSide3 {
 
     fn substeps(&self) -> u64 {
         self.substeps
+    }
+
+    fn save(&self) -> Result<Vec<u8>, CheckpointError> {
+        checkpoint::encode(Side::Dem, self)
+    }
+
+    fn load(
+        payload: &[u8],
+        s: &Scenario,
+        workers: crate::work::SharedWorkers,
+    ) -> Result<Self, CheckpointError> {
+        let mut d: DemSide3 = checkpoint::decode(Side::Dem, payload)?;
+        d.world.set_workers(workers);
+        d.scenario = s.clone();
+        Ok(d)
     }
 }
 
@@ -471,5 +489,24 @@ impl FluidPart for FluidSide3 {
             clipped_cells: self.clipped,
             fluid_digest: format!("{:016x}", self.fluid.digest()),
         }
+    }
+
+    fn save(&self) -> Result<Vec<u8>, CheckpointError> {
+        checkpoint::encode(
+            Side::Fluid,
+            &FluidSideState {
+                fluid: self.fluid.state(),
+                clipped: self.clipped,
+                fluid_steps: self.fluid_steps,
+                pressure_iterations: 0,
+            },
+        )
+    }
+
+    fn restore(&mut self, payload: &[u8]) -> Result<(), CheckpointError> {
+        let fluid = &mut self.fluid;
+        let (clipped, steps, _) = FluidSideState::restore_with(payload, |st| fluid.restore(st))?;
+        (self.clipped, self.fluid_steps) = (clipped, steps);
+        Ok(())
     }
 }

@@ -105,6 +105,11 @@ impl CdrWriter {
             self.buf.extend_from_slice(&x.to_le_bytes());
         }
     }
+    /// `uint8[]`.
+    pub fn seq_u8(&mut self, v: &[u8]) {
+        self.u32(v.len() as u32);
+        self.buf.extend_from_slice(v);
+    }
     /// `float64[]`.
     pub fn seq_f64(&mut self, v: &[Real]) {
         self.u32(v.len() as u32);
@@ -201,6 +206,11 @@ impl<'a> CdrReader<'a> {
             .map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]]))
             .collect())
     }
+    /// `uint8[]`.
+    pub fn seq_u8(&mut self, f: &'static str) -> Result<Vec<u8>, WireError> {
+        let n = self.u32(f)? as usize;
+        Ok(self.take(f, n, 1)?.to_vec())
+    }
     /// `float64[]`.
     pub fn seq_f64(&mut self, f: &'static str) -> Result<Vec<Real>, WireError> {
         let n = self.u32(f)? as usize;
@@ -269,6 +279,16 @@ impl CdrField for Vec<u32> {
     }
     fn read(r: &mut CdrReader<'_>, field: &'static str) -> Result<Self, WireError> {
         r.seq_u32(field)
+    }
+}
+
+impl CdrField for Vec<u8> {
+    const ROS_TYPE: &'static str = "uint8[]";
+    fn write(&self, w: &mut CdrWriter) {
+        w.seq_u8(self);
+    }
+    fn read(r: &mut CdrReader<'_>, field: &'static str) -> Result<Self, WireError> {
+        r.seq_u8(field)
     }
 }
 

@@ -139,7 +139,7 @@ pub fn ferguson_church_terminal_speed(
 }
 
 /// The medium the grains move in.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum Medium {
     /// No fluid at all (verification of the contact law).
     Dry,
@@ -148,7 +148,7 @@ pub enum Medium {
 }
 
 /// Water and the fluid-force model.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct WaterParameters {
     /// Water surface height h (m).
     pub surface: Real,
@@ -157,6 +157,7 @@ pub struct WaterParameters {
     /// Kinematic viscosity ν (m²/s).
     pub kinematic_viscosity: Real,
     /// Drag law.
+    #[serde(with = "plain_drag")]
     pub drag: DragLaw,
     /// Added-mass coefficient C_m.
     pub added_mass_coefficient: Real,
@@ -164,6 +165,36 @@ pub struct WaterParameters {
     pub added_inertia_coefficient: Real,
     /// Use the sampled mixture density instead of ρw in buoyancy.
     pub mixture_buoyancy: bool,
+}
+
+/// [`DragLaw`] as a plain (code, constant, constant) triple, for encodings that do not describe
+/// themselves (a checkpoint's bincode cannot read the scenario file's tagged form): 0 the paper's
+/// law (C_D0), 1 Schiller–Naumann, 2 Ferguson–Church (C1, C2).
+mod plain_drag {
+    use super::DragLaw;
+    use crate::math::Real;
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    pub fn serialize<S: Serializer>(d: &DragLaw, s: S) -> Result<S::Ok, S::Error> {
+        let t: (u8, Real, Real) = match *d {
+            DragLaw::Paper { cd0 } => (0, cd0, 0.0),
+            DragLaw::SchillerNaumann => (1, 0.0, 0.0),
+            DragLaw::FergusonChurch { c1, c2 } => (2, c1, c2),
+        };
+        t.serialize(s)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<DragLaw, D::Error> {
+        let (code, a, b) = <(u8, Real, Real)>::deserialize(d)?;
+        match code {
+            0 => Ok(DragLaw::Paper { cd0: a }),
+            1 => Ok(DragLaw::SchillerNaumann),
+            2 => Ok(DragLaw::FergusonChurch { c1: a, c2: b }),
+            c => Err(serde::de::Error::custom(format!(
+                "unknown drag law code {c}"
+            ))),
+        }
+    }
 }
 
 /// The Stokes term `24ν/d` of `C_D |u'|` (`24/Re · |u'|`) for a grain of diameter `d`.

@@ -8,7 +8,7 @@ pub mod three;
 use crate::math::{Real, Vector};
 
 /// Fluid velocity and mixture density at each grain centre, in grain index order.
-#[derive(Debug, Clone, Default, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct FluidSamples {
     /// Fluid velocity u_f interpolated at each grain (m/s).
     pub velocity: Vec<Vector>,

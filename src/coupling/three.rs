@@ -23,7 +23,7 @@ use crate::math::{sphere_volume, Real, Vector3};
 
 /// Fluid velocity and mixture density at each sphere centre, in sphere index order: what the 3D
 /// DEM takes from the fluid, as [`super::FluidSamples`] in 2D.
-#[derive(Debug, Clone, Default, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct FluidSamples3 {
     /// Fluid velocity u_f at each sphere (m/s).
     pub velocity: Vec<Vector3>,

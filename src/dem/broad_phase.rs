@@ -20,7 +20,7 @@ use super::wall::WallSet;
 use crate::math::{Real, Vector};
 
 /// Pairs and grain–wall candidates with their contact history.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
 pub struct NeighborList {
     /// Extra distance beyond contact kept in the list (m).
     pub skin: Real,

@@ -128,7 +128,7 @@ pub enum DampingCalibration {
 }
 
 /// Plain inputs of the contact law; no grain data.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ContactParameters {
     /// Normal spring constant K_n (N/m).
     pub normal_stiffness: Real,
@@ -433,7 +433,7 @@ impl Rolling {
 /// The factors of [`Rolling`] that depend on the contact's grains and the law only (k_r, C_r,
 /// μ_r R_r), computed once per contact instead of every step: the same expressions, so the same
 /// bits as [`Rolling::new`].
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct RollingConstants {
     /// Rolling stiffness k_r (N m/rad).
     pub stiffness: Real,

@@ -7,7 +7,7 @@
 use crate::math::{sphere_area, sphere_volume, Real, Vector};
 
 /// The grains of a simulation, one array per field.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
 pub struct GrainSet {
     /// Stable identifier of each grain.
     pub id: Vec<u32>,

@@ -128,7 +128,7 @@ pub enum DemError {
 }
 
 /// Everything a DEM step needs besides the grains and walls.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct DemParameters {
     /// Contact law.
     pub contact: ContactParameters,
@@ -145,7 +145,7 @@ pub struct DemParameters {
 }
 
 /// The DEM façade: grains, walls, contact history, time.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct DemWorld {
     /// The grains: read through [`DemWorld::grains`], changed through [`DemWorld::grains_mut`],
     /// which marks the per-grain constants computed from them stale.
@@ -158,18 +158,23 @@ pub struct DemWorld {
     step: u64,
     contacts: usize,
     wall_drift: Real,
+    #[serde(skip, default = "work::serial")]
     workers: SharedWorkers,
     /// Whether the last pair stage added the reactions to the partners itself.
     reactions_added: bool,
     /// Scratch of the pair stage on one thread: each grain's sum of the reactions so far and of its
     /// own row. All zero between steps: the end of the pass takes every grain's sums and leaves zero
     /// behind.
+    #[serde(skip)]
     reaction_sum: Vec<ReactionSum>,
     /// Which instructions the pair stage may use.
+    #[serde(skip)]
     instructions: Instructions,
     /// Each grain's factors of the integration that depend on its mass, size and the medium only.
+    #[serde(skip)]
     step_constants: StepConstantArrays,
     /// The grain count and Δt (bits) `step_constants` were computed for.
+    #[serde(skip)]
     step_constants_for: Option<(usize, u64)>,
 }
 

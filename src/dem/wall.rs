@@ -8,7 +8,7 @@
 use crate::math::{Real, Vector};
 
 /// Shape of a wall.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum WallShape {
     /// Solid half-plane: the fluid/grain side is where (x − point)·normal > 0.
     HalfPlane {
@@ -27,7 +27,7 @@ pub enum WallShape {
 }
 
 /// What a wall is, for reporting and for scenario events (the barge bottom is removed at t = 0).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum WallRole {
     /// The tank floor the load deposits on.
     TankFloor,
@@ -42,7 +42,7 @@ pub enum WallRole {
 }
 
 /// One wall.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Wall {
     /// Geometry.
     pub shape: WallShape,
@@ -80,7 +80,7 @@ impl Wall {
 }
 
 /// The walls of a simulation.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
 pub struct WallSet {
     /// Walls in the order they were added; the index is the wall's id within a run.
     pub walls: Vec<Option<Wall>>,

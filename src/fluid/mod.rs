@@ -369,6 +369,67 @@ pub struct StepReport {
     pub pressure: SolveStats,
 }
 
+/// What a [`FluidWorld`] carries from one step to the next, for a checkpoint: u, w, ρ, the applied
+/// accelerations and the two predictor fields (the projection swaps them with u and w, so their
+/// ghosts are read again), the kinematic pressure of the last solve (the next solve starts from
+/// it), the right-hand side, time and step. Grid, parameters, boundaries and the pressure solver's
+/// factors are rebuilt from the scenario.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FluidState {
+    /// The node values of u, w, ρ, force_u, force_w, u*, w* (ghosts included), in that order.
+    pub fields: Vec<Vec<Real>>,
+    /// Kinematic pressure ψ.
+    pub psi: Vec<Real>,
+    /// Right-hand side of the last pressure solve.
+    pub rhs: Vec<Real>,
+    /// Simulated time (s).
+    pub time: Real,
+    /// Steps taken.
+    pub step: u64,
+}
+
+impl FluidState {
+    /// The arrays of a 2D state, by name: `fields`, then ψ and the right-hand side.
+    pub const NAMES: [&'static str; 9] = [
+        "u", "w", "rho", "force_u", "force_w", "u_star", "w_star", "psi", "rhs",
+    ];
+
+    /// Moves `fields`, ψ and (if `targets` has room for it) the right-hand side into `targets`,
+    /// named `names`, after checking that every length matches; returns time and step.
+    pub(crate) fn put_into(
+        self,
+        names: &[&str],
+        mut targets: Vec<&mut Vec<Real>>,
+    ) -> Result<(Real, u64), String> {
+        let mut arrays = self.fields;
+        arrays.push(self.psi);
+        if targets.len() > arrays.len() {
+            arrays.push(self.rhs);
+        }
+        if arrays.len() != targets.len() {
+            return Err(format!(
+                "{} fluid arrays, expected {}",
+                arrays.len(),
+                targets.len()
+            ));
+        }
+        for (k, (t, a)) in targets.iter().zip(&arrays).enumerate() {
+            if t.len() != a.len() {
+                return Err(format!(
+                    "fluid array `{}` holds {} values, the grid {}",
+                    names.get(k).copied().unwrap_or("?"),
+                    a.len(),
+                    t.len()
+                ));
+            }
+        }
+        for (t, a) in targets.iter_mut().zip(arrays) {
+            **t = a;
+        }
+        Ok((self.time, self.step))
+    }
+}
+
 /// The fluid façade.
 #[derive(Debug, Clone)]
 pub struct FluidWorld {
@@ -465,6 +526,47 @@ impl FluidWorld {
             time: 0.0,
             step: 0,
         })
+    }
+
+    /// Everything a later step reads of this fluid ([`FluidState`]), for a checkpoint.
+    pub fn state(&self) -> FluidState {
+        FluidState {
+            fields: [
+                &self.u,
+                &self.w,
+                &self.rho,
+                &self.force_u,
+                &self.force_w,
+                &self.u_star,
+                &self.w_star,
+            ]
+            .map(|f| f.data.clone())
+            .to_vec(),
+            psi: self.psi.clone(),
+            rhs: self.rhs.clone(),
+            time: self.time,
+            step: self.step,
+        }
+    }
+
+    /// Puts back a [`FluidWorld::state`] of a fluid built the same way (same grid); refuses one of
+    /// other sizes, naming the array.
+    pub fn restore(&mut self, st: FluidState) -> Result<(), String> {
+        let fields = [
+            &mut self.u,
+            &mut self.w,
+            &mut self.rho,
+            &mut self.force_u,
+            &mut self.force_w,
+            &mut self.u_star,
+            &mut self.w_star,
+        ]
+        .map(|f| &mut f.data);
+        let mut arrays: Vec<&mut Vec<Real>> = fields.into_iter().collect();
+        arrays.push(&mut self.psi);
+        arrays.push(&mut self.rhs);
+        (self.time, self.step) = st.put_into(&FluidState::NAMES, arrays)?;
+        Ok(())
     }
 
     /// Simulated time (s).

@@ -179,7 +179,7 @@ pub fn run_dem_node_watched(
     let fill = dump.fill(progress)?;
     let fill_s = filling.elapsed().as_secs_f64();
     dump.release();
-    let mut dem = DemSide::new(dump, s.coupling.interval)?;
+    let mut dem = DemSide::new(dump, fill.clone(), s.coupling.interval)?;
     let run = lockstep(&mut link, &mut dem, s, progress, stop, watch);
     let outcome = |r: &Lockstep| DemNodeOutcome {
         fill: fill.clone(),

@@ -206,7 +206,7 @@ pub(super) fn settle(
 /// The end of a dump, in 2D and 3D (docs/model.md §4): the share `run.rest_fraction` of the grains
 /// slower than `run.rest_speed` for `run.rest_duration`, or `run.end_time`; checked after each
 /// coupling interval.
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Copy, Default, serde::Serialize, serde::Deserialize)]
 pub struct RunEnd {
     since: Option<Real>,
 }
@@ -233,16 +233,23 @@ impl RunEnd {
 }
 
 /// The barge dump: the DEM world and the scenario that built it.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct BargeDump {
     /// The DEM.
     pub world: DemWorld,
+    /// Not in a checkpoint's payload: the scenario is checked by its digest and handed back.
+    #[serde(skip)]
     scenario: Scenario,
     /// Indices of the two sliding bottom halves while a sliding opening is under way.
     sliding: Option<(usize, usize)>,
 }
 
 impl BargeDump {
+    /// Hands back the scenario a checkpoint's payload leaves out (checked by its digest).
+    pub(crate) fn set_scenario(&mut self, s: Scenario) {
+        self.scenario = s;
+    }
+
     /// Builds tank, barge and the rained-in (not yet settled) load.
     pub fn new(s: &Scenario) -> Result<Self, DumpError> {
         s.validate()?;

@@ -43,6 +43,7 @@ mod recordings_have_the_rosbag2_mcap_layout;
 mod replay_node_against_a_recording;
 mod replay_streams_to_viewers;
 mod rest_fraction_ends_the_run_when_that_share_of_grains_rests;
+mod resumed_runs_end_on_the_uninterrupted_bits;
 mod rolling_resistance_follows_closed_forms;
 mod runs_beyond_the_machine_are_refused_before_they_start;
 mod same_seed_gives_identical_state;

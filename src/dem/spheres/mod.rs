@@ -50,7 +50,7 @@ use neighbours::{separation, PairList};
 pub use walls::{Wall3, WallShape3};
 
 /// The contact history of one pair or one sphere–wall contact.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct History {
     /// Tangential spring e_s (N), in the contact plane.
     pub shear: Vector3,
@@ -87,7 +87,7 @@ pub fn onto_contact_plane(h: Vector3, n: Vector3) -> Vector3 {
 }
 
 /// The spheres of a 3D simulation, one array per field.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
 pub struct SphereSet {
     /// Stable identifier of each sphere.
     pub id: Vec<u32>,
@@ -187,7 +187,7 @@ impl SphereSet {
 }
 
 /// Everything a 3D DEM step needs besides the spheres and walls.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SphereParameters {
     /// Contact law (the same parameters as in 2D).
     pub contact: ContactParameters,
@@ -204,7 +204,7 @@ pub struct SphereParameters {
 }
 
 /// A wall contact's bookkeeping: which sphere and wall, and their history.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, serde::Serialize, serde::Deserialize)]
 struct WallContact {
     grain: u32,
     wall: u32,
@@ -212,7 +212,7 @@ struct WallContact {
 }
 
 /// The 3D DEM façade: spheres, walls, contact histories, time.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct SphereWorld {
     /// The spheres.
     pub grains: SphereSet,
@@ -233,6 +233,7 @@ pub struct SphereWorld {
     time: Real,
     step: u64,
     contacts: usize,
+    #[serde(skip, default = "work::serial")]
     workers: SharedWorkers,
     /// Each listed pair's constants of the law (they depend on the two spheres only), computed when
     /// the list is built.
@@ -251,7 +252,7 @@ pub struct SphereWorld {
 
 /// The factors of a contact's law that depend on its spheres only: sqrt(m_eff) and the rolling
 /// constants (`None` without rolling resistance or when a rotation is locked).
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, serde::Serialize, serde::Deserialize)]
 struct Constants {
     sqrt_meff: Real,
     rolling: Option<RollingConstants>,
@@ -911,7 +912,7 @@ fn chunk(n: usize) -> usize {
 
 /// What the law gave one listed pair: the force on its row sphere (−force on the partner) and the
 /// moments on each.
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Copy, Default, serde::Serialize, serde::Deserialize)]
 pub struct PairOut {
     /// Whether the pair carried force this step.
     pub active: bool,

@@ -14,7 +14,7 @@ use super::History;
 use crate::math::{Real, Vector3};
 
 /// The periodic y range `[lo, lo + length)`, if y is periodic.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct PeriodicY {
     /// Lower end of the range (m).
     pub lo: Real,
@@ -60,7 +60,7 @@ pub fn separation(xi: Vector3, xj: Vector3, periodic: Option<PeriodicY>) -> Vect
 
 /// The listed pairs in compressed rows: row i holds `partner[start[i]..start[i + 1]]` (all > i,
 /// ascending) with their histories.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
 pub struct PairList {
     /// Row starts, one more than the grains.
     pub start: Vec<usize>,

@@ -11,7 +11,7 @@ use crate::dem::wall::WallRole;
 use crate::math::{Real, Vector3};
 
 /// Shape of a 3D wall.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum WallShape3 {
     /// Solid half-space: the open side is where (x − point)·normal > 0.
     HalfSpace {
@@ -36,7 +36,7 @@ pub enum WallShape3 {
 }
 
 /// One 3D wall.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Wall3 {
     /// Geometry.
     pub shape: WallShape3,

@@ -273,6 +273,45 @@ impl Fluid3 {
         })
     }
 
+    /// Everything a later step reads of this fluid, for a checkpoint: u, v, w, ρ, the applied
+    /// accelerations (node values, ghosts included), ψ of the last projection, time and step, as a
+    /// [`crate::fluid::FluidState`] (its `rhs` empty). Grid, walls, parameters and the solver's
+    /// factors are rebuilt from the scenario.
+    pub fn state(&self) -> crate::fluid::FluidState {
+        let f = &self;
+        crate::fluid::FluidState {
+            fields: [
+                &f.vel[0],
+                &f.vel[1],
+                &f.vel[2],
+                &f.rho,
+                &f.accel[0],
+                &f.accel[1],
+                &f.accel[2],
+            ]
+            .map(|f| f.data.clone())
+            .to_vec(),
+            psi: self.psi.clone(),
+            rhs: Vec::new(),
+            time: self.time,
+            step: self.step,
+        }
+    }
+
+    /// Puts back a [`Fluid3::state`] of a fluid built the same way; refuses one of other sizes.
+    pub fn restore(&mut self, st: crate::fluid::FluidState) -> Result<(), String> {
+        const NAMES: [&str; 8] = ["u", "v", "w", "rho", "accel_u", "accel_v", "accel_w", "psi"];
+        let [u, v, w] = &mut self.vel;
+        let [au, av, aw] = &mut self.accel;
+        let mut arrays: Vec<&mut Vec<Real>> = [u, v, w, &mut self.rho, au, av, aw]
+            .map(|f| &mut f.data)
+            .into_iter()
+            .collect();
+        arrays.push(&mut self.psi);
+        (self.time, self.step) = st.put_into(&NAMES, arrays)?;
+        Ok(())
+    }
+
     /// Simulated time (s).
     pub fn time(&self) -> Real {
         self.time

@@ -10,6 +10,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/FluidField.msg"
   "msg/Hello.msg"
   "msg/Finish.msg"
+  "msg/Checkpoint.msg"
 )
 
 ament_export_dependencies(rosidl_default_runtime)

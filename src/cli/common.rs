@@ -62,10 +62,15 @@ pub struct Overrides {
 
 /// Loads the scenario named on the command line (or the embedded default) and applies overrides.
 pub fn load_scenario(path: Option<&PathBuf>, o: &Overrides) -> anyhow::Result<Scenario> {
-    let mut s = match path {
+    let s = match path {
         Some(p) => Scenario::from_file(p)?,
         None => Scenario::default(),
     };
+    overridden(s, o)
+}
+
+/// A scenario with the command line's overrides applied.
+pub fn overridden(mut s: Scenario, o: &Overrides) -> anyhow::Result<Scenario> {
     if let Some(m) = o.coupling {
         s.coupling.mode = m;
     }

@@ -54,6 +54,17 @@ pub struct NodeArgs {
     threads: Option<usize>,
     #[command(flatten)]
     security: crate::cli::common::SecurityArgs,
+    /// DEM and fluid: publish a checkpoint of the node's side on `<ns>/checkpoint` every N coupling
+    /// steps (0: none). Both nodes of a run must use the same N.
+    #[arg(long, default_value_t = 100, value_name = "N")]
+    checkpoint_every: u64,
+    /// Start the node's side from its checkpoint in this recording (with `--resume-step`) instead
+    /// of from the scenario: a resumed run (`dumpsim run --resume` starts the nodes so).
+    #[arg(long, requires = "resume_step", value_name = "REC")]
+    resume: Option<PathBuf>,
+    /// With `--resume`: the coupling step of the checkpoint.
+    #[arg(long, requires = "resume", value_name = "K")]
+    resume_step: Option<u64>,
 }
 
 /// Options of the recorder node.
@@ -93,7 +104,31 @@ fn config(a: &NodeArgs) -> anyhow::Result<TransportConfig> {
     c.start_timeout = a.start_timeout;
     c.field_every = a.field_every;
     c.wait_for_recorder = a.wait_for_recorder;
+    c.checkpoint_every = a.checkpoint_every;
     a.security.apply(c)
+}
+
+/// The node's own checkpoint of `--resume REC --resume-step K`, into `c`.
+fn resume_side(
+    a: &NodeArgs,
+    side: dumpsim::cosim::checkpoint::Side,
+    c: &mut TransportConfig,
+) -> anyhow::Result<()> {
+    let (Some(rec), Some(k)) = (&a.resume, a.resume_step) else {
+        return Ok(());
+    };
+    let r = dumpsim::record::read::resumable(rec)
+        .with_context(|| format!("cannot resume from {}", rec.display()))?;
+    let cp = r.checkpoints.get(k, side).with_context(|| {
+        format!(
+            "{} holds no complete {} checkpoint of step {k} (complete pairs at steps {:?})",
+            rec.display(),
+            side.name(),
+            r.checkpoints.complete_steps()
+        )
+    })?;
+    c.resume = Some(Box::new(cp));
+    Ok(())
 }
 
 fn write(out: &Option<PathBuf>, name: &str, json: String) -> anyhow::Result<()> {
@@ -110,7 +145,8 @@ pub fn node(kind: NodeKind) -> anyhow::Result<()> {
         NodeKind::Dem(a) => {
             let s = load_scenario(a.scenario.as_ref(), &Default::default())?;
             crate::cli::limits::check(&s, a.max_memory)?;
-            let c = config(&a)?;
+            let mut c = config(&a)?;
+            resume_side(&a, dumpsim::cosim::checkpoint::Side::Dem, &mut c)?;
             tracing::info!(domain = c.domain, namespace = %c.namespace, discovery = ?c.discovery, dimensions = s.dimensions, "DEM node");
             crate::cli::signals::install();
             // `fill T MAX` while the load settles in the barge, `progress T END` during the dump.
@@ -168,7 +204,8 @@ pub fn node(kind: NodeKind) -> anyhow::Result<()> {
         NodeKind::Fluid(a) => {
             let s = load_scenario(a.scenario.as_ref(), &Default::default())?;
             crate::cli::limits::check(&s, a.max_memory)?;
-            let c = config(&a)?;
+            let mut c = config(&a)?;
+            resume_side(&a, dumpsim::cosim::checkpoint::Side::Fluid, &mut c)?;
             tracing::info!(domain = c.domain, namespace = %c.namespace, discovery = ?c.discovery, dimensions = s.dimensions, "fluid node");
             crate::cli::signals::install();
             let mut snaps = crate::cli::run::Snapshots::new(
@@ -223,6 +260,12 @@ pub fn node(kind: NodeKind) -> anyhow::Result<()> {
                 topics: dumpsim::record::Topic::parse_list(&r.record.topics)
                     .map_err(anyhow::Error::msg)?,
                 idle_timeout: r.idle_timeout,
+                resumed_from: match (&a.resume, a.resume_step) {
+                    (Some(rec), Some(k)) => {
+                        Some((rec.display().to_string(), k, k as f64 * s.coupling.interval))
+                    }
+                    _ => None,
+                },
             };
             tracing::info!(domain = c.domain, namespace = %c.namespace, discovery = ?c.discovery, "recorder node");
             crate::cli::signals::install();

@@ -4,6 +4,7 @@
 use crate::cli::replay::RerunTarget;
 use anyhow::Context;
 use clap::Args;
+use dumpsim::cosim::checkpoint::{Checkpoint, CHECKPOINT_PART_BYTES};
 use dumpsim::cosim::driver::Observer;
 use dumpsim::cosim::messages::{Finish, FluidField, FluidSampleSet, GrainStates};
 use dumpsim::record::{
@@ -56,6 +57,8 @@ pub struct InProcessRecorder {
     /// The first error; the run goes on, and the error is reported at its end.
     pub error: Option<RecordError>,
     field_every: u64,
+    /// A checkpoint every this many coupling steps (0: none).
+    checkpoint_every: u64,
     /// `SOURCE_DATE_EPOCH` as read when the recording started.
     epoch: Option<u64>,
 }
@@ -93,8 +96,28 @@ impl InProcessRecorder {
             view,
             error: None,
             field_every,
+            checkpoint_every: 0,
             epoch: source_date_epoch_ns(),
         })
+    }
+
+    /// Records a checkpoint of both sides every `every` coupling steps (0: none), each written
+    /// out at once so that a kill after it keeps it.
+    pub fn with_checkpoints(mut self, every: u64) -> Self {
+        if self.rec.is_some() {
+            self.checkpoint_every = every;
+        }
+        self
+    }
+
+    /// Notes in the recording that the run resumed from step `step` of the recording `from`.
+    pub fn note_resumed(&mut self, from: &Path, step: u64, time: f64) {
+        if let Some(r) = self.rec.as_mut() {
+            if let Err(e) = r.note_resumed(&from.display().to_string(), step, time) {
+                tracing::error!("{e}; the run goes on without recording");
+                self.error = Some(e);
+            }
+        }
     }
 
     fn put(&mut self, m: Recorded) {
@@ -146,6 +169,22 @@ impl<D, F> Observer<D, F> for InProcessRecorder {
     fn finished(&mut self, m: &Finish) {
         self.put(Recorded::Finish(*m));
     }
+    fn checkpoint_every(&self) -> u64 {
+        self.checkpoint_every
+    }
+    fn checkpoint(&mut self, dem: &Checkpoint, fluid: &Checkpoint) {
+        for c in [dem, fluid] {
+            for p in c.parts(CHECKPOINT_PART_BYTES) {
+                self.put(Recorded::Checkpoint(p));
+            }
+        }
+        if let Some(r) = self.rec.as_mut().filter(|_| self.error.is_none()) {
+            if let Err(e) = r.flush() {
+                tracing::error!("{e}; the run goes on without recording");
+                self.error = Some(e);
+            }
+        }
+    }
 }
 
 /// Two observers in turn.
@@ -181,5 +220,12 @@ impl<D, F, A: Observer<D, F>, B: Observer<D, F>> Observer<D, F> for Both<'_, A, 
     }
     fn stop_requested(&self) -> bool {
         self.0.stop_requested() || self.1.stop_requested()
+    }
+    fn checkpoint_every(&self) -> u64 {
+        self.0.checkpoint_every().max(self.1.checkpoint_every())
+    }
+    fn checkpoint(&mut self, dem: &Checkpoint, fluid: &Checkpoint) {
+        self.0.checkpoint(dem, fluid);
+        self.1.checkpoint(dem, fluid);
     }
 }

@@ -16,6 +16,7 @@ use serde::Serialize;
 use std::path::PathBuf;
 
 mod launch;
+mod resume;
 mod three;
 pub(crate) use launch::node_report;
 
@@ -81,6 +82,20 @@ pub struct RunArgs {
     record: Option<PathBuf>,
     #[command(flatten)]
     recording: crate::cli::record::RecordArgs,
+    /// Record a checkpoint of both sides every N coupling steps (0: none), from which
+    /// `--resume` goes on. At the default 5 ms interval, 100 steps are 0.5 s of the dump: a
+    /// checkpoint about every minute of a 3D run on two cores, a few per 2D run.
+    #[arg(long, default_value_t = 100, value_name = "N")]
+    checkpoint_every: u64,
+    /// Go on with the run recorded in REC from its last complete checkpoint, to the bits of the
+    /// run that never stopped, writing a new recording (a file cut short is read up to its last
+    /// complete chunk). The scenario is the recording's unless `--scenario` is given; either way
+    /// it must be the one the checkpoint was made with.
+    #[arg(long, value_name = "REC")]
+    resume: Option<PathBuf>,
+    /// With `--resume`: the last checkpoint at or before this simulated time (s) instead.
+    #[arg(long, requires = "resume", value_name = "TIME")]
+    at: Option<f64>,
 }
 
 /// Everything `summary.json` holds.
@@ -345,7 +360,19 @@ pub fn run(mut args: RunArgs) -> anyhow::Result<()> {
     if args.no_snapshots {
         args.snapshots.clear();
     }
-    let mut scenario = load_scenario(args.scenario.as_ref(), &args.overrides)?;
+    let resume = match &args.resume {
+        Some(rec) => Some(resume::prepare(
+            rec,
+            args.at,
+            args.scenario.as_ref(),
+            &args.overrides,
+        )?),
+        None => None,
+    };
+    let mut scenario = match &resume {
+        Some(r) => r.scenario.clone(),
+        None => load_scenario(args.scenario.as_ref(), &args.overrides)?,
+    };
     if args.in_process && args.fluid == FluidModel::Still {
         scenario.coupling.mode = CouplingMode::None;
     }
@@ -356,10 +383,10 @@ pub fn run(mut args: RunArgs) -> anyhow::Result<()> {
     std::fs::create_dir_all(&out)
         .with_context(|| format!("cannot create output folder {}", out.display()))?;
     if scenario.dimensions == 3 {
-        return three::run(&args, &scenario, &out);
+        return three::run(&args, &scenario, &out, resume.as_ref());
     }
     if !args.in_process {
-        let run = launch::launch(&args, &scenario, &out)?;
+        let run = launch::launch(&args, &scenario, &out, resume.as_ref())?;
         let note = format!(
             "  (DEM and fluid ran as two ROS 2 node processes, namespace {}; logs dem.log and fluid.log)",
             run.namespace
@@ -386,13 +413,29 @@ pub fn run(mut args: RunArgs) -> anyhow::Result<()> {
         rec_path.as_deref(),
         &args.recording,
         20,
-    )?;
-    let result = run_coupled_on(
-        &scenario,
-        &mut crate::cli::record::Both(&mut obs, &mut recorder),
-        &mut clock,
-        dumpsim::threads::workers(args.threads)?,
-    );
+    )?
+    .with_checkpoints(args.checkpoint_every);
+    let workers = dumpsim::threads::workers(args.threads)?;
+    let result = match &resume {
+        Some(r) => {
+            r.announce();
+            recorder.note_resumed(&r.path, r.dem.step, r.dem.time);
+            dumpsim::cosim::driver::resume_coupled(
+                &scenario,
+                &r.dem,
+                &r.fluid,
+                &mut crate::cli::record::Both(&mut obs, &mut recorder),
+                &mut clock,
+                workers,
+            )
+        }
+        None => run_coupled_on(
+            &scenario,
+            &mut crate::cli::record::Both(&mut obs, &mut recorder),
+            &mut clock,
+            workers,
+        ),
+    };
     let recorded = recorder.finish();
     let outcome = match result {
         Ok(o) => o,

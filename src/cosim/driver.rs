@@ -640,7 +640,7 @@ pub fn drive_from<D: DemPart, F: FluidPart>(
                             return Err(CoupledError::Interrupted { step: k });
                         }
                         let every = obs.checkpoint_every();
-                        if every > 0 && k % every == 0 {
+                        if every > 0 && k.is_multiple_of(every) {
                             let time = dem.time_of(k);
                             let d =
                                 Checkpoint::new(Side::Dem, D::DIMENSIONS, k, time, s, dem.save()?);

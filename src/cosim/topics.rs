@@ -2,6 +2,7 @@
 //! namespace, its message type and `.msg` schema text (with nested definitions appended the way
 //! rosbag2 stores them), and whether it is stepped (carries a coupling step and may be decimated).
 
+use super::checkpoint::CheckpointPart;
 use super::messages::{Finish, FluidField, FluidSampleSet, GrainStates, Hello, RosClock};
 use super::wire::WireMessage;
 
@@ -21,17 +22,20 @@ pub enum Topic {
     Finish,
     /// `/clock`.
     Clock,
+    /// `<ns>/checkpoint`.
+    Checkpoint,
 }
 
 impl Topic {
     /// Every topic, in channel order.
-    pub const ALL: [Topic; 6] = [
+    pub const ALL: [Topic; 7] = [
         Topic::Hello,
         Topic::GrainStates,
         Topic::FluidSamples,
         Topic::FluidField,
         Topic::Finish,
         Topic::Clock,
+        Topic::Checkpoint,
     ];
 
     /// The topic under namespace `ns` (e.g. `/dumpsim`); `/clock` is global.
@@ -44,6 +48,7 @@ impl Topic {
             Topic::FluidField => format!("{ns}/fluid_field"),
             Topic::Finish => format!("{ns}/finish"),
             Topic::Clock => "/clock".to_string(),
+            Topic::Checkpoint => format!("{ns}/checkpoint"),
         }
     }
 
@@ -56,6 +61,7 @@ impl Topic {
             Topic::FluidField => "fluid_field",
             Topic::Finish => "finish",
             Topic::Clock => "clock",
+            Topic::Checkpoint => "checkpoint",
         }
     }
 
@@ -97,6 +103,7 @@ impl Topic {
             Topic::FluidField => FluidField::TYPE_NAME,
             Topic::Finish => Finish::TYPE_NAME,
             Topic::Clock => RosClock::TYPE_NAME,
+            Topic::Checkpoint => CheckpointPart::TYPE_NAME,
         }
     }
 
@@ -109,6 +116,7 @@ impl Topic {
             Topic::FluidField => FluidField::FIELDS,
             Topic::Finish => Finish::FIELDS,
             Topic::Clock => RosClock::FIELDS,
+            Topic::Checkpoint => CheckpointPart::FIELDS,
         }
     }
 
@@ -125,6 +133,7 @@ impl Topic {
             Topic::FluidSamples => include_str!("../../msgs/msg/FluidSamples.msg").to_string(),
             Topic::FluidField => include_str!("../../msgs/msg/FluidField.msg").to_string(),
             Topic::Finish => include_str!("../../msgs/msg/Finish.msg").to_string(),
+            Topic::Checkpoint => include_str!("../../msgs/msg/Checkpoint.msg").to_string(),
             Topic::Clock => {
                 with_dependencies(CLOCK_MSG, &[("builtin_interfaces/Time", BUILTIN_TIME_MSG)])
             }
@@ -145,7 +154,7 @@ impl Topic {
     pub fn history_depth(self, parted: bool) -> usize {
         match self {
             Topic::Clock => 1,
-            t if parted && t.is_parted() => PARTED_DEPTH,
+            t if parted && (t.is_parted() || t == Topic::Checkpoint) => PARTED_DEPTH,
             _ => 32,
         }
     }
@@ -157,7 +166,7 @@ impl Topic {
     /// 10 ms; each part written asserts the liveliness, and between steps it may lapse (nothing in
     /// the contract depends on it).
     pub fn liveliness_lease_ms(self, parted: bool) -> Option<u64> {
-        (parted && self.is_parted()).then_some(PARTED_LEASE_MS)
+        (parted && (self.is_parted() || self == Topic::Checkpoint)).then_some(PARTED_LEASE_MS)
     }
 
     /// Whether this topic is decimated (carries a step and may be thinned).

@@ -2,10 +2,13 @@
 //! arrive), the final message until the fluid acknowledges it.
 
 use super::{silent, DemNodeOutcome, NoWatch, NodeError, PartnerWatch};
-use crate::cosim::driver::{DemDone, DemPart, DemSide};
+use crate::cosim::checkpoint::CHECKPOINT_PART_BYTES;
+use crate::cosim::checkpoint::{Checkpoint, CheckpointError, CheckpointPart, Side};
+use crate::cosim::driver::{CoupledError, DemDone, DemPart, DemSide};
 use crate::cosim::dump3::Dump3Outcome;
 use crate::cosim::messages::{Finish, FinishReason, FluidSampleSet, GrainStates, CONTRACT_VERSION};
 use crate::cosim::messages::{RosClock, RosTime};
+use crate::cosim::parts::Parted;
 use crate::cosim::protocol::{DemCommand, DemEndpoint, Outcome, ProtocolError, Role};
 use crate::cosim::side3::DemSide3;
 use crate::cosim::topics::Topic;
@@ -33,6 +36,7 @@ pub(super) fn exchange_step(
     dims: u8,
     stop: &dyn Fn() -> bool,
     watch: &mut dyn PartnerWatch,
+    from: u64,
 ) -> Result<(FluidSampleSet, Vec<DemCommand>), NodeError> {
     let cfg = &link.endpoint.config;
     let start = Instant::now();
@@ -54,11 +58,15 @@ pub(super) fn exchange_step(
             }
             return Err(NodeError::Interrupted(states.step));
         }
-        publish_parts(
-            &link.states,
-            Topic::GrainStates,
-            states.wire_parts(cfg.part_grains(states.part_size())),
-        )?;
+        // The first step sent carries the ids, diameters and densities: step 0, or the step a
+        // resumed run starts from.
+        let per = cfg.part_grains(states.part_size());
+        let parts = if states.step == from {
+            states.parts(per)
+        } else {
+            states.wire_parts(per)
+        };
+        publish_parts(&link.states, Topic::GrainStates, parts)?;
         let until = Instant::now() + Duration::from_millis(250);
         while let Some(got) = link.samples.take_until(until) {
             let m = match got {
@@ -171,16 +179,22 @@ pub fn run_dem_node_watched(
     stop: &dyn Fn() -> bool,
     watch: &mut dyn PartnerWatch,
 ) -> Result<DemNodeOutcome, NodeError> {
-    let mut dump = BargeDump::new(s)?;
-    dump.world.set_workers(workers);
     // The participant first: discovery runs in the transport's threads while the load settles.
     let mut link = DemLink::new(config.clone())?;
     let filling = Instant::now();
-    let fill = dump.fill(progress)?;
+    let (mut dem, from) = match resumed::<DemSide>(s, &config, workers.clone())? {
+        Some(resumed) => resumed,
+        None => {
+            let mut dump = BargeDump::new(s)?;
+            dump.world.set_workers(workers);
+            let fill = dump.fill(progress)?;
+            dump.release();
+            (DemSide::new(dump, fill, s.coupling.interval)?, 0)
+        }
+    };
     let fill_s = filling.elapsed().as_secs_f64();
-    dump.release();
-    let mut dem = DemSide::new(dump, fill.clone(), s.coupling.interval)?;
-    let run = lockstep(&mut link, &mut dem, s, progress, stop, watch);
+    let fill = dem.fill.clone();
+    let run = lockstep(&mut link, &mut dem, s, progress, stop, watch, from);
     let outcome = |r: &Lockstep| DemNodeOutcome {
         fill: fill.clone(),
         dump: dem.outcome(r.ended),
@@ -211,15 +225,21 @@ pub fn run_dem_node3(
     stop: &dyn Fn() -> bool,
     watch: &mut dyn PartnerWatch,
 ) -> Result<DemNodeOutcome<Dump3Outcome>, NodeError> {
-    let mut dump = BargeDump3::new(s)?;
-    dump.world.set_workers(workers);
     let mut link = DemLink::new(config.clone())?;
     let filling = Instant::now();
-    let fill = dump.fill(progress)?;
+    let (mut dem, from) = match resumed::<DemSide3>(s, &config, workers.clone())? {
+        Some(resumed) => resumed,
+        None => {
+            let mut dump = BargeDump3::new(s)?;
+            dump.world.set_workers(workers);
+            let fill = dump.fill(progress)?;
+            dump.release();
+            (DemSide3::new(dump, fill), 0)
+        }
+    };
     let fill_s = filling.elapsed().as_secs_f64();
-    dump.release();
-    let mut dem = DemSide3::new(dump, fill.clone());
-    let run = lockstep(&mut link, &mut dem, s, progress, stop, watch);
+    let fill = dem.fill.clone();
+    let run = lockstep(&mut link, &mut dem, s, progress, stop, watch, from);
     let cells = crate::cosim::dump3::grid_for(s).cells;
     let outcome = |r: &Lockstep| DemNodeOutcome {
         fill: fill.clone(),
@@ -237,6 +257,41 @@ pub fn run_dem_node3(
             partial: Box::new(outcome(&r)),
         }),
         Err((e, _)) => Err(e),
+    }
+}
+
+/// The DEM side restored from the checkpoint of `config.resume`, and its step, if there is one.
+fn resumed<D: DemPart>(
+    s: &Scenario,
+    config: &TransportConfig,
+    workers: crate::work::SharedWorkers,
+) -> Result<Option<(D, u64)>, NodeError> {
+    let Some(cp) = config.resume.as_deref() else {
+        return Ok(None);
+    };
+    cp.check(s, Side::Dem, D::DIMENSIONS)
+        .map_err(CoupledError::from)?;
+    let dem = D::load(&cp.payload, s, workers).map_err(CoupledError::from)?;
+    tracing::info!(
+        step = cp.step,
+        time = cp.time,
+        "DEM resumed from its checkpoint"
+    );
+    Ok(Some((dem, cp.step)))
+}
+
+/// Publishes a checkpoint's parts on `<ns>/checkpoint`; a failure is only logged (the run goes
+/// on without that checkpoint).
+pub(super) fn publish_checkpoint(
+    p: &ros2_client::Publisher<CheckpointPart>,
+    c: Result<Checkpoint, CheckpointError>,
+) {
+    let published = c.map_err(|e| e.to_string()).and_then(|c| {
+        publish_parts(p, Topic::Checkpoint, c.parts(CHECKPOINT_PART_BYTES))
+            .map_err(|e| e.to_string())
+    });
+    if let Err(e) = published {
+        tracing::warn!("checkpoint not published: {e}");
     }
 }
 
@@ -262,6 +317,7 @@ fn lockstep<D: DemPart>(
     progress: &mut dyn FnMut(Progress),
     stop: &dyn Fn() -> bool,
     watch: &mut dyn PartnerWatch,
+    from: u64,
 ) -> Result<Lockstep, (NodeError, Lockstep)> {
     let mut done = Lockstep {
         ended: EndReason::Failed,
@@ -278,7 +334,12 @@ fn lockstep<D: DemPart>(
     watch.handshake(&peer);
     tracing::info!(domain = link.endpoint.config.domain, namespace = %link.endpoint.config.namespace, "fluid node matched");
     let mut de = DemEndpoint::new();
-    let mut pending = de.begin();
+    let mut pending = if from == 0 {
+        de.begin()
+    } else {
+        vec![DemCommand::CheckEnd(from)]
+    };
+    let every = link.endpoint.config.checkpoint_every;
     // The end the DEM side decided (the final message and why), and the last step published.
     let mut end: Option<(Finish, EndReason)> = None;
     let mut last = 0;
@@ -292,6 +353,13 @@ fn lockstep<D: DemPart>(
                     end: s.run.end_time,
                 });
                 publish_clock(link, dem.time_of(k));
+                if every > 0 && k.is_multiple_of(every) {
+                    let c = dem.save().map(|p| {
+                        Checkpoint::new(Side::Dem, D::DIMENSIONS, k, dem.time_of(k), s, p)
+                    });
+                    publish_checkpoint(&link.checkpoint, c);
+                }
+                super::kill_point(Role::Dem, k);
             }
             let t = Instant::now();
             let result = dem.execute(c, &mut de);
@@ -316,6 +384,7 @@ fn lockstep<D: DemPart>(
                         D::DIMENSIONS,
                         stop,
                         watch,
+                        from,
                     );
                     done.wait_s += t.elapsed().as_secs_f64();
                     let (samples, next) = match got {

@@ -2,6 +2,7 @@
 //! computed), stop on the final message and acknowledge it.
 
 use super::{silent, FluidNodeOutcome, NodeError};
+use crate::cosim::checkpoint::{Checkpoint, Side};
 use crate::cosim::driver::{CoupledError, FluidPart};
 use crate::cosim::fluid_side::FluidSide;
 use crate::cosim::messages::{FinishReason, FluidSampleSet, GrainStates, Parted};
@@ -45,11 +46,38 @@ fn serve<F: FluidPart>(
     stop: &dyn Fn() -> bool,
 ) -> Result<FluidNodeOutcome, NodeError> {
     let dims = s.dimensions;
+    let from = match config.resume.as_deref() {
+        Some(cp) => {
+            cp.check(s, Side::Fluid, dims).map_err(CoupledError::from)?;
+            fluid.restore(&cp.payload).map_err(CoupledError::from)?;
+            tracing::info!(
+                step = cp.step,
+                time = cp.time,
+                "fluid resumed from its checkpoint"
+            );
+            cp.step
+        }
+        None => 0,
+    };
     let mut link = FluidLink::new(config.clone())?;
     let hello = Hello::of(Role::Fluid, s, 0);
     link.handshake(&hello, stop)?;
     // The DEM may still be waiting for our hello: keep sending it until its first states arrive.
-    let mut fe = FluidEndpoint::new(s.coupling.exchange);
+    let mut fe = FluidEndpoint::resumed(s.coupling.exchange, from);
+    // A checkpoint whenever the side awaits a step k with k a multiple of `every` (k > 0): its state
+    // at the cut of step k. A resumed run writes the one it started from again, so that its own
+    // recording can be resumed from.
+    let every = config.checkpoint_every;
+    let checkpoint = |fluid: &F, link: &FluidLink, k: u64| {
+        if every > 0 && k > 0 && k.is_multiple_of(every) {
+            let time = k as f64 * s.coupling.interval;
+            let c = fluid
+                .save()
+                .map(|p| Checkpoint::new(Side::Fluid, dims, k, time, s, p));
+            super::dem::publish_checkpoint(&link.checkpoint, c);
+        }
+    };
+    checkpoint(fluid, &link, from);
     let mut answered: Option<FluidSampleSet> = None;
     let mut waited_since = Instant::now();
     let (mut compute_s, mut answer_s) = (0.0, 0.0);
@@ -149,6 +177,9 @@ fn serve<F: FluidPart>(
                     }
                 }
                 compute_s += t.elapsed().as_secs_f64();
+                let k = fe.awaiting();
+                checkpoint(fluid, &link, k);
+                super::kill_point(Role::Fluid, k);
             }
         }
     }

@@ -31,6 +31,28 @@ pub use fluid::{run_fluid_node, run_fluid_node3};
 pub use recorder::{run_recorder_node, RecorderOptions};
 pub use replay::{feed_fluid_node, FeedReport};
 
+/// Fault injection for the tests of `dumpsim run --resume`: when the environment sets
+/// `DUMPSIM_KILL_<ROLE>_AT_STEP=K` (ROLE `DEM`, `FLUID` or `RECORDER`), the node of that role
+/// sends itself SIGKILL once it reaches coupling step K — no clean-up, no flushed file, as when
+/// the machine kills it — at a point that does not depend on timing.
+pub(crate) fn kill_point(role: Role, step: u64) {
+    let name = match role {
+        Role::Dem => "DUMPSIM_KILL_DEM_AT_STEP",
+        Role::Fluid | Role::FluidDone => "DUMPSIM_KILL_FLUID_AT_STEP",
+        Role::Recorder => "DUMPSIM_KILL_RECORDER_AT_STEP",
+    };
+    let at = std::env::var(name)
+        .ok()
+        .and_then(|v| v.trim().parse::<u64>().ok());
+    if at.is_some_and(|k| step >= k) {
+        tracing::warn!("{name}: killing this node at step {step}");
+        // SAFETY: kill(2) on this process with a valid signal number has no memory effects.
+        unsafe {
+            libc::kill(libc::getpid(), libc::SIGKILL);
+        }
+    }
+}
+
 /// Errors of a node.
 #[derive(Debug, thiserror::Error)]
 pub enum NodeError {

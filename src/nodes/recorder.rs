@@ -25,6 +25,9 @@ pub struct RecorderOptions {
     /// Stop (and finish the file) after this many seconds without any message once the run has
     /// started; `None`: wait until the run ends or a signal.
     pub idle_timeout: Option<f64>,
+    /// The run resumes from the checkpoint of this recording at this step and time: noted in the
+    /// file (metadata `dumpsim_resumed`).
+    pub resumed_from: Option<(String, u64, f64)>,
 }
 
 /// Runs the recorder node: announces itself (so a DEM started with `wait_for_recorder` waits for
@@ -48,6 +51,9 @@ pub fn run_recorder_node(
         &opts.topics,
         config.parted(),
     )?;
+    if let Some((from, step, time)) = &opts.resumed_from {
+        rec.note_resumed(from, *step, *time)?;
+    }
     let mut link = crate::transport::RecorderLink::new(config.clone())?;
     let hello = Hello::of(Role::Recorder, s, 0);
     tracing::info!(file = %opts.path.display(), namespace = %config.namespace, "recording");
@@ -97,14 +103,22 @@ pub fn run_recorder_node(
                     return;
                 }
             }
-            if matches!(m, Recorded::GrainStates(_)) {
+            if let Recorded::GrainStates(g) = &m {
                 started = true;
+                super::kill_point(Role::Recorder, g.step);
             }
             if matches!(m, Recorded::Finish(_)) {
                 finished_at = Some(Instant::now());
             }
             let t = now_ns();
+            // A checkpoint's last part goes to disk at once, so that a kill after it keeps it.
+            let last_part = matches!(&m, Recorded::Checkpoint(p) if p.part + 1 == p.parts);
             match rec.record(&m, t, sent.unwrap_or(t)) {
+                Ok(true) if last_part => {
+                    if let Err(e) = rec.flush() {
+                        failure = Some(e.into());
+                    }
+                }
                 Ok(true) => live(&m),
                 Ok(false) => {}
                 Err(e) => failure = Some(e.into()),

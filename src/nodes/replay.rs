@@ -91,6 +91,7 @@ pub fn feed_fluid_node<R: std::io::Read>(
             states.dimensions(),
             stop,
             &mut NoWatch,
+            0,
         )?;
         de.continue_after(states.step + 1);
         report.steps += 1;

@@ -24,6 +24,7 @@ pub mod read;
 pub mod recover;
 pub mod write;
 
+use crate::cosim::checkpoint::CheckpointPart;
 use crate::cosim::messages::{
     decode_fluid_field, decode_fluid_samples, decode_grain_states, Assembler, Finish, FluidField,
     FluidSampleSet, GrainStates, Hello, MessageError, RosClock,
@@ -52,6 +53,8 @@ pub enum Recorded {
     Finish(Finish),
     /// Simulated time.
     Clock(RosClock),
+    /// A part of a checkpoint.
+    Checkpoint(CheckpointPart),
 }
 
 impl Recorded {
@@ -64,6 +67,7 @@ impl Recorded {
             Recorded::FluidField(_) => Topic::FluidField,
             Recorded::Finish(_) => Topic::Finish,
             Recorded::Clock(_) => Topic::Clock,
+            Recorded::Checkpoint(_) => Topic::Checkpoint,
         }
     }
 
@@ -74,7 +78,8 @@ impl Recorded {
             Recorded::FluidSamples(m) => Some(m.step),
             Recorded::FluidField(m) => Some(m.step),
             Recorded::Finish(m) => Some(m.step),
-            Recorded::Hello(_) | Recorded::Clock(_) => None,
+            // Parts of a checkpoint share its step: not a step of their own (never a resend).
+            Recorded::Hello(_) | Recorded::Clock(_) | Recorded::Checkpoint(_) => None,
         }
     }
 
@@ -86,6 +91,7 @@ impl Recorded {
             Recorded::FluidField(m) => Some(m.time),
             Recorded::Finish(m) => Some(m.time),
             Recorded::Clock(c) => Some(c.clock.seconds()),
+            Recorded::Checkpoint(c) => Some(c.time),
             Recorded::Hello(_) => None,
         }
     }
@@ -99,6 +105,7 @@ impl Recorded {
             Recorded::FluidField(m) => m.to_cdr(),
             Recorded::Finish(m) => m.to_cdr(),
             Recorded::Clock(m) => m.to_cdr(),
+            Recorded::Checkpoint(m) => m.to_cdr(),
         }
     }
 
@@ -112,6 +119,7 @@ impl Recorded {
             Topic::FluidField => Recorded::FluidField(decode_fluid_field(bytes)?),
             Topic::Finish => Recorded::Finish(Finish::from_cdr(bytes)?),
             Topic::Clock => Recorded::Clock(RosClock::from_cdr(bytes)?),
+            Topic::Checkpoint => Recorded::Checkpoint(CheckpointPart::from_cdr(bytes)?),
         })
     }
 }

@@ -437,3 +437,46 @@ impl<R: Read> Iterator for RecordingReader<R> {
         self.next_item().transpose()
     }
 }
+
+/// What a recording offers to resume its run from ([`resumable`]).
+#[derive(Debug, Clone)]
+pub struct Resumable {
+    /// The scenario it ran (its `scenario.toml` attachment), if the file has it.
+    pub scenario: Option<String>,
+    /// Its checkpoints (whole or not).
+    pub checkpoints: crate::cosim::checkpoint::CheckpointSet,
+    /// Set when the file was cut short (it is read up to its last complete record).
+    pub truncated: Option<String>,
+    /// The metadata record `dumpsim_resumed`, when the recording is itself of a resumed run.
+    pub resumed_from: Option<BTreeMap<String, String>>,
+}
+
+/// Reads a recording for what resuming needs: the scenario and the checkpoints. A file whose
+/// writer was killed is read up to its last complete chunk (no need to `recover` it first), so a
+/// checkpoint cut while it was written stays incomplete and is not used.
+pub fn resumable(path: &std::path::Path) -> Result<Resumable, ReadError> {
+    let mut r = RecordingReader::open(path)?;
+    let mut out = Resumable {
+        scenario: None,
+        checkpoints: Default::default(),
+        truncated: None,
+        resumed_from: None,
+    };
+    while let Some(item) = r.next_item()? {
+        match item {
+            ReadItem::Message {
+                message: Recorded::Checkpoint(p),
+                ..
+            } => out.checkpoints.add(p),
+            ReadItem::Attachment { name, data } if name == "scenario.toml" => {
+                out.scenario = Some(String::from_utf8_lossy(&data).into_owned());
+            }
+            ReadItem::Metadata { name, entries } if name == "dumpsim_resumed" => {
+                out.resumed_from = Some(entries);
+            }
+            _ => {}
+        }
+    }
+    out.truncated = r.truncated.clone();
+    Ok(out)
+}

@@ -412,6 +412,31 @@ impl<W: Write + Seek> McapRecorder<W> {
         Ok(())
     }
 
+    /// Notes in the file (metadata record `dumpsim_resumed`) that this run resumed from the
+    /// checkpoint of coupling step `step` (simulated time `time`) of the recording `from`.
+    pub fn note_resumed(&mut self, from: &str, step: u64, time: f64) -> Result<(), RecordError> {
+        // The recording starts at `step`: the steps before it are not missing.
+        for kind in [Topic::GrainStates, Topic::FluidSamples] {
+            if let Some(st) = self.topics.get_mut(&kind) {
+                st.last_seen = step.checked_sub(1);
+            }
+        }
+        let mut meta = BTreeMap::new();
+        meta.insert("recording".to_string(), from.to_string());
+        meta.insert("step".to_string(), step.to_string());
+        meta.insert("time".to_string(), format!("{time}"));
+        let label = &self.label;
+        match self.writer.as_mut() {
+            Some(w) => w
+                .write_metadata(&mcap::records::Metadata {
+                    name: "dumpsim_resumed".into(),
+                    metadata: meta,
+                })
+                .map_err(|e| write_error(label, e)),
+            None => Ok(()),
+        }
+    }
+
     /// Writes the chunk in progress (so that it survives a kill) without finishing the file.
     pub fn flush(&mut self) -> Result<(), RecordError> {
         let label = &self.label;

@@ -377,7 +377,10 @@ impl View {
                 self.set_time(f.time);
                 self.final_profile()?;
             }
-            Recorded::FluidSamples(_) | Recorded::Hello(_) | Recorded::Clock(_) => {}
+            Recorded::FluidSamples(_)
+            | Recorded::Hello(_)
+            | Recorded::Clock(_)
+            | Recorded::Checkpoint(_) => {}
         }
         Ok(())
     }

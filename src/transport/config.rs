@@ -38,6 +38,11 @@ pub struct TransportConfig {
     pub wait_for_recorder: bool,
     /// DDS Security (SROS2 keystore and enclave); `None`: off.
     pub security: Option<super::Security>,
+    /// Each node publishes a checkpoint of its side on `<ns>/checkpoint` every this many coupling
+    /// steps (0: never; [`crate::cosim::checkpoint`]).
+    pub checkpoint_every: u64,
+    /// The node's side starts from this checkpoint instead of from the scenario (a resumed run).
+    pub resume: Option<Box<crate::cosim::checkpoint::Checkpoint>>,
 }
 
 impl TransportConfig {
@@ -94,6 +99,8 @@ impl TransportConfig {
             start_timeout: 60.0,
             field_every: 20,
             wait_for_recorder: false,
+            checkpoint_every: 0,
+            resume: None,
             security: super::Security::resolve(None, None)?,
         })
     }

@@ -1,6 +1,7 @@
 //! The topics each node uses, bundled per role (DEM, fluid, recorder), and the handshake.
 
 use super::{publish, setup, Endpoint, Inbox, StepInbox, TransportConfig, TransportError};
+use crate::cosim::checkpoint::CheckpointPart;
 use crate::cosim::messages::Hello;
 use crate::cosim::messages::{Finish, FluidSampleSet, GrainStates};
 use crate::cosim::protocol::Role;
@@ -22,6 +23,8 @@ pub struct DemLink {
     pub finish: Publisher<Finish>,
     /// `/clock` (`rosgraph_msgs/msg/Clock`, global, not namespaced), the simulated time.
     pub clock: Publisher<crate::cosim::messages::RosClock>,
+    /// `<ns>/checkpoint`, the DEM's checkpoints.
+    pub checkpoint: Publisher<CheckpointPart>,
     /// Endpoint (declared last: readers and writers drop before their participant).
     pub endpoint: Endpoint,
 }
@@ -40,6 +43,8 @@ pub struct FluidLink {
     pub field: Publisher<crate::cosim::messages::FluidField>,
     /// `<ns>/finish`.
     pub finish: Inbox<Finish>,
+    /// `<ns>/checkpoint`, the fluid's checkpoints.
+    pub checkpoint: Publisher<CheckpointPart>,
     /// Endpoint (declared last: readers and writers drop before their participant).
     pub endpoint: Endpoint,
 }
@@ -55,6 +60,7 @@ impl DemLink {
             samples: StepInbox::new(e.subscription(Topic::FluidSamples)?),
             finish: e.publisher(Topic::Finish)?,
             clock: e.clock_publisher()?,
+            checkpoint: e.publisher(Topic::Checkpoint)?,
             endpoint: e,
         })
     }
@@ -71,6 +77,7 @@ impl FluidLink {
             samples: e.publisher(Topic::FluidSamples)?,
             field: e.publisher(Topic::FluidField)?,
             finish: Inbox::new(e.subscription(Topic::Finish)?),
+            checkpoint: e.publisher(Topic::Checkpoint)?,
             endpoint: e,
         })
     }
@@ -190,6 +197,7 @@ pub struct RecorderLink {
     samples: Subscription<FluidSampleSet>,
     field: Subscription<crate::cosim::messages::FluidField>,
     finish: Subscription<Finish>,
+    checkpoint: Subscription<CheckpointPart>,
     clock: Subscription<crate::cosim::messages::RosClock>,
     /// The grain states and samples come in parts (contract version 3); the recorder records
     /// whole steps.
@@ -228,6 +236,7 @@ impl RecorderLink {
             samples: e.subscription(Topic::FluidSamples)?,
             field: e.subscription(Topic::FluidField)?,
             finish: e.subscription(Topic::Finish)?,
+            checkpoint: e.subscription(Topic::Checkpoint)?,
             clock,
             steps: Default::default(),
             poll: None,
@@ -246,6 +255,8 @@ impl RecorderLink {
             r.register(&mut link.finish, Token(4), Interest::READABLE)
                 .ok()?;
             r.register(&mut link.clock, Token(5), Interest::READABLE)
+                .ok()?;
+            r.register(&mut link.checkpoint, Token(6), Interest::READABLE)
                 .ok()?;
             Some((p, Events::with_capacity(16)))
         });
@@ -288,6 +299,7 @@ impl RecorderLink {
                 take!(self.field, Recorded::FluidField);
                 take!(self.finish, Recorded::Finish);
                 take!(self.clock, Recorded::Clock);
+                take!(self.checkpoint, Recorded::Checkpoint);
                 if n == before {
                     break;
                 }

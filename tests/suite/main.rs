@@ -25,6 +25,7 @@ mod fuzzed_inputs_give_errors_not_panics;
 mod grain_grid_transfer_is_exact_and_adjoint;
 mod grain_on_slope_sticks_below_friction_angle;
 mod independent_readers_accept_recordings;
+mod killed_runs_resume_from_their_recording;
 mod live_view_follows_the_run;
 mod lock_exchange_front_froude_number;
 mod messages_match_msgs_files;

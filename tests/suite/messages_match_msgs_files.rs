@@ -29,6 +29,7 @@ fn rust_mirrors_match_the_msg_files_field_by_field() {
     check::<Finish>("Finish.msg");
     check::<FluidField>("FluidField.msg");
     check::<Hello>("Hello.msg");
+    check::<dumpsim::cosim::checkpoint::CheckpointPart>("Checkpoint.msg");
     // Every .msg file of the package has its mirror above.
     let mut files: Vec<String> =
         std::fs::read_dir(format!("{}/msgs/msg", env!("CARGO_MANIFEST_DIR")))
@@ -39,6 +40,7 @@ fn rust_mirrors_match_the_msg_files_field_by_field() {
     assert_eq!(
         files,
         [
+            "Checkpoint.msg",
             "Finish.msg",
             "FluidField.msg",
             "FluidSamples.msg",

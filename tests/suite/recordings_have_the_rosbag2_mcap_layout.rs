@@ -100,6 +100,18 @@ fn every_type() -> Vec<Recorded> {
             time: 0.0,
             reason: FinishReason::EndTime,
         }),
+        Recorded::Checkpoint(
+            dumpsim::cosim::checkpoint::Checkpoint::new(
+                dumpsim::cosim::checkpoint::Side::Fluid,
+                2,
+                20,
+                0.1,
+                &Scenario::default(),
+                vec![1, 2, 3, 250],
+            )
+            .parts(60_000)
+            .remove(0),
+        ),
     ]
 }
 
@@ -169,7 +181,7 @@ fn the_file_has_the_ros2_profile_schemas_channels_and_metadata() {
     let summary = mcap::Summary::read(&bytes)
         .unwrap()
         .expect("summary present");
-    assert_eq!(summary.channels.len(), 6);
+    assert_eq!(summary.channels.len(), 7);
     for ch in summary.channels.values() {
         let schema = ch.schema.as_ref().expect("every channel has a schema");
         let kind = Topic::from_type_name(&schema.name).expect("known type");
@@ -194,7 +206,11 @@ fn the_file_has_the_ros2_profile_schemas_channels_and_metadata() {
                 assert!(qos.contains("reliability: reliable"));
                 // The parted topics (contract version 3): a deeper history and the 30 ms lease
                 // that gives the writers their 10 ms heartbeat.
-                if matches!(kind, Topic::GrainStates | Topic::FluidSamples) {
+                // Checkpoints go in parts too (60 kB of payload each), with the same QoS.
+                if matches!(
+                    kind,
+                    Topic::GrainStates | Topic::FluidSamples | Topic::Checkpoint
+                ) {
                     assert!(qos.contains("depth: 512"), "{qos}");
                     assert!(
                         qos.contains("liveliness: manual_by_topic")
@@ -239,7 +255,7 @@ fn the_file_has_the_ros2_profile_schemas_channels_and_metadata() {
         assert_eq!(&m.data[..4], &[0, 1, 0, 0]);
         n += 1;
     }
-    assert_eq!(n, 6);
+    assert_eq!(n, 7);
     // The rosbag2 metadata record with the bag information (version 9) and the dumpsim record.
     let (items, _) = read_all(&bytes);
     let meta: std::collections::BTreeMap<String, _> = items
@@ -253,7 +269,7 @@ fn the_file_has_the_ros2_profile_schemas_channels_and_metadata() {
     for needle in [
         "version: 9",
         "storage_identifier: mcap",
-        "message_count: 6",
+        "message_count: 7",
         "name: /dumpsim/grain_states",
         "type: dumpsim_msgs/msg/GrainStates",
         "serialization_format: cdr",

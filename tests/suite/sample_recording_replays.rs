@@ -38,7 +38,8 @@ fn counts() -> (BTreeMap<Topic, u64>, Option<Scenario>) {
 fn the_sample_recording_decodes_and_is_small() {
     let (n, scenario) = counts();
     assert!(scenario.is_some(), "no scenario attached");
-    for k in Topic::ALL {
+    // The sample is a contract-version-3 recording made before checkpoints existed.
+    for k in Topic::ALL.into_iter().filter(|&k| k != Topic::Checkpoint) {
         assert!(
             n.get(&k).copied().unwrap_or(0) > 0,
             "no {k:?} in the sample"

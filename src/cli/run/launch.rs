@@ -29,8 +29,13 @@ pub(super) struct Launched<O = CoupledOutcome> {
 }
 
 /// Starts the nodes, supervises them to the end and reads their outcome (2D).
-pub(super) fn launch(args: &RunArgs, scenario: &Scenario, out: &Path) -> anyhow::Result<Launched> {
-    launch_with(args, scenario, out, collect)
+pub(super) fn launch(
+    args: &RunArgs,
+    scenario: &Scenario,
+    out: &Path,
+    resume: Option<&super::resume::Resume>,
+) -> anyhow::Result<Launched> {
+    launch_with(args, scenario, out, collect, resume)
 }
 
 /// Starts the nodes, supervises them to the end and reads their outcome with `collect`.
@@ -39,6 +44,7 @@ pub(super) fn launch_with<O>(
     scenario: &Scenario,
     out: &Path,
     collect: fn(&RunArgs, &Scenario, &Path) -> anyhow::Result<O>,
+    resume: Option<&super::resume::Resume>,
 ) -> anyhow::Result<Launched<O>> {
     let exe =
         std::env::current_exe().context("cannot find the dumpsim executable to start the nodes")?;
@@ -49,7 +55,20 @@ pub(super) fn launch_with<O>(
         .namespace
         .clone()
         .unwrap_or_else(|| format!("/dumpsim_{}", std::process::id()));
-    let common = node_args(args, &scen, &ns, out);
+    let mut common = node_args(args, &scen, &ns, out);
+    common.extend([
+        "--checkpoint-every".into(),
+        args.checkpoint_every.to_string(),
+    ]);
+    if let Some(r) = resume {
+        r.announce();
+        common.extend([
+            "--resume".into(),
+            r.path.display().to_string(),
+            "--resume-step".into(),
+            r.dem.step.to_string(),
+        ]);
+    }
     let rec_path = recording_path(args, scenario);
     anyhow::ensure!(
         rec_path.is_some() || args.recording.rerun.is_none(),

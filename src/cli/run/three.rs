@@ -32,12 +32,17 @@ struct Summary3<'a> {
 
 /// Runs the 3D dump of `scenario` into `out`: as two node processes (the default, as in 2D) or
 /// in one process (`--in-process`), recorded unless `--no-record`.
-pub fn run(args: &RunArgs, scenario: &Scenario, out: &Path) -> anyhow::Result<()> {
+pub fn run(
+    args: &RunArgs,
+    scenario: &Scenario,
+    out: &Path,
+    resume: Option<&super::resume::Resume>,
+) -> anyhow::Result<()> {
     let lb = dumpsim::scenario::barge3::barge_length(scenario);
     let spheres = dumpsim::scenario::barge3::sphere_count(scenario);
     if !args.in_process {
         tracing::info!(scenario = %scenario.name, spheres, out = %out.display(), "3D barge dump, as two nodes");
-        let run = super::launch::launch_with(args, scenario, out, collect3)?;
+        let run = super::launch::launch_with(args, scenario, out, collect3, resume)?;
         let note = format!(
             "  (DEM and fluid ran as two ROS 2 node processes, namespace {}; logs dem.log and fluid.log)",
             run.namespace
@@ -64,13 +69,29 @@ pub fn run(args: &RunArgs, scenario: &Scenario, out: &Path) -> anyhow::Result<()
         rec_path.as_deref(),
         &args.recording,
         20,
-    )?;
-    let result = dumpsim::cosim::dump3::run_dump3(
-        scenario,
-        dumpsim::threads::workers(args.threads)?,
-        &mut crate::cli::record::Both(&mut obs, &mut recorder),
-        &mut clock,
-    );
+    )?
+    .with_checkpoints(args.checkpoint_every);
+    let workers = dumpsim::threads::workers(args.threads)?;
+    let result = match resume {
+        Some(r) => {
+            r.announce();
+            recorder.note_resumed(&r.path, r.dem.step, r.dem.time);
+            dumpsim::cosim::dump3::resume_dump3(
+                scenario,
+                &r.dem,
+                &r.fluid,
+                workers,
+                &mut crate::cli::record::Both(&mut obs, &mut recorder),
+                &mut clock,
+            )
+        }
+        None => dumpsim::cosim::dump3::run_dump3(
+            scenario,
+            workers,
+            &mut crate::cli::record::Both(&mut obs, &mut recorder),
+            &mut clock,
+        ),
+    };
     let recorded = recorder.finish();
     obs.bar.finish_and_clear();
     let outcome = match result {

@@ -55,7 +55,7 @@ pub struct Overrides {
     #[arg(long, value_parser = choice::<Exchange>())]
     pub exchange: Option<Exchange>,
     /// Override the scenario's dimensions: 2 (the paper's plane of disks) or 3 (spheres in a 3D
-    /// flow, in one process; docs/model.md §6).
+    /// flow; docs/model.md §6).
     #[arg(long, value_parser = clap::value_parser!(u8).range(2..=3))]
     pub dimensions: Option<u8>,
 }

@@ -212,6 +212,9 @@ pub fn node(kind: NodeKind) -> anyhow::Result<()> {
                 a.snapshots.clone(),
                 a.out.clone().unwrap_or_else(|| PathBuf::from(".")),
             );
+            if let Some(cp) = &c.resume {
+                snaps.skip_before(cp.time);
+            }
             let grains = |st: &dumpsim::cosim::messages::GrainStates| {
                 (0..st.len())
                     .map(|i| (st.x[i], st.z[i], 0.5 * st.diameter[i]))

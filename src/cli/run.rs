@@ -244,6 +244,11 @@ impl Snapshots {
         }
     }
 
+    /// Drops the snapshots before time `t` (a resumed run starts there and cannot draw them).
+    pub fn skip_before(&mut self, t: f64) {
+        self.times.retain(|&next| next + 1e-9 >= t);
+    }
+
     /// Draws every snapshot due at time `t`; `grains` (centre x, z and radius) is called only then.
     pub fn due(
         &mut self,
@@ -419,6 +424,7 @@ pub fn run(mut args: RunArgs) -> anyhow::Result<()> {
     let result = match &resume {
         Some(r) => {
             r.announce();
+            obs.snaps.skip_before(r.dem.time);
             recorder.note_resumed(&r.path, r.dem.step, r.dem.time);
             dumpsim::cosim::driver::resume_coupled(
                 &scenario,

@@ -284,11 +284,24 @@ fn resumed<D: DemPart>(
 /// on without that checkpoint).
 pub(super) fn publish_checkpoint(
     p: &ros2_client::Publisher<CheckpointPart>,
-    c: Result<Checkpoint, CheckpointError>,
+    make: impl FnOnce() -> Result<Checkpoint, CheckpointError>,
 ) {
-    let published = c.map_err(|e| e.to_string()).and_then(|c| {
-        publish_parts(p, Topic::Checkpoint, c.parts(CHECKPOINT_PART_BYTES))
-            .map_err(|e| e.to_string())
+    let t = Instant::now();
+    let published = make().map_err(|e| e.to_string()).and_then(|c| {
+        let encoded = t.elapsed().as_secs_f64();
+        let parts = c.parts(CHECKPOINT_PART_BYTES);
+        let n = parts.len();
+        publish_parts(p, Topic::Checkpoint, parts).map_err(|e| e.to_string())?;
+        tracing::info!(
+            step = c.step,
+            side = c.side.name(),
+            bytes = c.payload.len(),
+            parts = n,
+            encode_ms = (encoded * 1e3).round(),
+            publish_ms = ((t.elapsed().as_secs_f64() - encoded) * 1e3).round(),
+            "checkpoint published"
+        );
+        Ok(())
     });
     if let Err(e) = published {
         tracing::warn!("checkpoint not published: {e}");
@@ -354,10 +367,11 @@ fn lockstep<D: DemPart>(
                 });
                 publish_clock(link, dem.time_of(k));
                 if every > 0 && k.is_multiple_of(every) {
-                    let c = dem.save().map(|p| {
-                        Checkpoint::new(Side::Dem, D::DIMENSIONS, k, dem.time_of(k), s, p)
+                    publish_checkpoint(&link.checkpoint, || {
+                        dem.save().map(|p| {
+                            Checkpoint::new(Side::Dem, D::DIMENSIONS, k, dem.time_of(k), s, p)
+                        })
                     });
-                    publish_checkpoint(&link.checkpoint, c);
                 }
                 super::kill_point(Role::Dem, k);
             }

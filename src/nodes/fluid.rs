@@ -71,10 +71,11 @@ fn serve<F: FluidPart>(
     let checkpoint = |fluid: &F, link: &FluidLink, k: u64| {
         if every > 0 && k > 0 && k.is_multiple_of(every) {
             let time = k as f64 * s.coupling.interval;
-            let c = fluid
-                .save()
-                .map(|p| Checkpoint::new(Side::Fluid, dims, k, time, s, p));
-            super::dem::publish_checkpoint(&link.checkpoint, c);
+            super::dem::publish_checkpoint(&link.checkpoint, || {
+                fluid
+                    .save()
+                    .map(|p| Checkpoint::new(Side::Fluid, dims, k, time, s, p))
+            });
         }
     };
     checkpoint(fluid, &link, from);

@@ -43,6 +43,8 @@ pub fn feed_fluid_node<R: std::io::Read>(
     let mut de = DemEndpoint::new();
     let mut recorded: std::collections::BTreeMap<u64, FluidSampleSet> = Default::default();
     let mut finish: Option<Finish> = None;
+    // The node's answers not yet compared with the recording.
+    let mut answers: std::collections::BTreeMap<u64, FluidSampleSet> = Default::default();
     // Reads on to the next grain states, keeping the recorded samples and final message met on
     // the way (the samples of step k come before the states of step k + 1).
     let mut read_on = |recorded: &mut std::collections::BTreeMap<u64, FluidSampleSet>,
@@ -95,46 +97,24 @@ pub fn feed_fluid_node<R: std::io::Read>(
         )?;
         de.continue_after(states.step + 1);
         report.steps += 1;
+        answers.insert(states.step, answer);
         next = read_on(&mut recorded, &mut finish)?;
-        match recorded.remove(&states.step) {
-            None => report.unrecorded += 1,
-            Some(r) => {
-                let mut same = true;
-                for (name, a, b) in [
-                    ("u", &answer.u, &r.u),
-                    ("w", &answer.w, &r.w),
-                    ("density", &answer.density, &r.density),
-                    ("v", &answer.v, &r.v),
-                ] {
-                    let differs = a.len() != b.len()
-                        || a.iter().zip(b).any(|(x, y)| x.to_bits() != y.to_bits());
-                    let worst = if a.len() != b.len() {
-                        f64::INFINITY
-                    } else {
-                        a.iter()
-                            .zip(b)
-                            .map(|(x, y)| (x - y).abs())
-                            .fold(0.0, f64::max)
-                    };
-                    let e = report
-                        .max_abs_difference
-                        .entry(name.to_string())
-                        .or_insert(0.0);
-                    *e = e.max(worst);
-                    if differs {
-                        same = false;
-                        if report.first_difference.is_none() {
-                            report.first_difference = Some((states.step, name.to_string(), worst));
-                        }
-                    }
-                }
-                if same {
-                    report.identical += 1;
-                }
-            }
+        // The recorder hears the two nodes on two writers, so the samples of step k may come after
+        // the grain states of step k + 1 in the file: compare every step once both are at hand.
+        let ready: Vec<u64> = answers
+            .keys()
+            .copied()
+            .filter(|k| recorded.contains_key(k))
+            .collect();
+        for step in ready {
+            let (Some(answer), Some(r)) = (answers.remove(&step), recorded.remove(&step)) else {
+                continue;
+            };
+            compare(&mut report, step, &answer, &r);
         }
-        recorded.retain(|&k, _| k > states.step);
     }
+    // Steps whose samples the recording does not hold.
+    report.unrecorded += answers.len() as u64;
     // The end, as the DEM ends a run (in this contract's version, as the grain states).
     let fin = finish.map_or(
         Finish {
@@ -154,4 +134,41 @@ pub fn feed_fluid_node<R: std::io::Read>(
         Err(e) => return Err(e),
     };
     Ok(report)
+}
+
+/// Compares the node's `answer` for `step` with the recorded samples `r`, into `report`.
+fn compare(report: &mut FeedReport, step: u64, answer: &FluidSampleSet, r: &FluidSampleSet) {
+    let mut same = true;
+    for (name, a, b) in [
+        ("u", &answer.u, &r.u),
+        ("w", &answer.w, &r.w),
+        ("density", &answer.density, &r.density),
+        ("v", &answer.v, &r.v),
+    ] {
+        let differs =
+            a.len() != b.len() || a.iter().zip(b).any(|(x, y)| x.to_bits() != y.to_bits());
+        let worst = if a.len() != b.len() {
+            f64::INFINITY
+        } else {
+            a.iter()
+                .zip(b)
+                .map(|(x, y)| (x - y).abs())
+                .fold(0.0, f64::max)
+        };
+        let e = report
+            .max_abs_difference
+            .entry(name.to_string())
+            .or_insert(0.0);
+        *e = e.max(worst);
+        if differs {
+            same = false;
+            // The earliest step that differs (the steps may be compared out of order).
+            if report.first_difference.as_ref().is_none_or(|f| step < f.0) {
+                report.first_difference = Some((step, name.to_string(), worst));
+            }
+        }
+    }
+    if same {
+        report.identical += 1;
+    }
 }

@@ -96,6 +96,35 @@ impl Recorded {
         }
     }
 
+    /// The message as this contract writes it: the encoder always writes this contract's layout,
+    /// so a message decoded from a recording of an older version (e.g. by `recover`) takes this
+    /// contract's version, or its bytes would not decode; every field keeps its value.
+    pub fn in_this_contract(&self) -> std::borrow::Cow<'_, Recorded> {
+        use crate::cosim::messages::CONTRACT_VERSION as V;
+        use std::borrow::Cow;
+        match self {
+            Recorded::GrainStates(m) if m.version != V => {
+                Cow::Owned(Recorded::GrainStates(GrainStates {
+                    version: V,
+                    ..m.clone()
+                }))
+            }
+            Recorded::FluidSamples(m) if m.version != V => {
+                Cow::Owned(Recorded::FluidSamples(FluidSampleSet {
+                    version: V,
+                    ..m.clone()
+                }))
+            }
+            Recorded::FluidField(m) if m.version != V => {
+                Cow::Owned(Recorded::FluidField(FluidField {
+                    version: V,
+                    ..m.clone()
+                }))
+            }
+            other => Cow::Borrowed(other),
+        }
+    }
+
     /// CDR bytes with the encapsulation header.
     pub fn to_cdr(&self) -> Vec<u8> {
         match self {

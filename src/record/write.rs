@@ -298,6 +298,7 @@ impl<W: Write + Seek> McapRecorder<W> {
         log_time: u64,
         publish_time: u64,
     ) -> Result<bool, RecordError> {
+        let m = &*m.in_this_contract();
         let kind = m.topic();
         if kind == Topic::Finish {
             // The final state first, then the end.

@@ -84,6 +84,19 @@ fn a_run_whose_dem_fluid_or_recorder_is_killed_resumes_to_the_uninterrupted_dige
         // The resumed recording holds the checkpoints it passed, whole, so it resumes in turn.
         assert!(r.checkpoints.complete_steps().contains(&60), "{v}");
     }
+    // A recovered copy of a resumed recording still names its origin.
+    let o = std::process::Command::new(b)
+        .arg("recover")
+        .arg(d.join("res_DEM.mcap"))
+        .arg("--output")
+        .arg(d.join("res_DEM.recovered.mcap"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let copy = resumable(&d.join("res_DEM.recovered.mcap")).unwrap();
+    let original = resumable(&d.join("res_DEM.mcap")).unwrap();
+    assert!(copy.resumed_from.is_some(), "the origin was dropped");
+    assert_eq!(copy.resumed_from, original.resumed_from);
 }
 
 #[test]

@@ -80,3 +80,58 @@ fn a_decimated_recording_is_refused() {
         "{out}"
     );
 }
+
+#[test]
+fn samples_recorded_after_the_next_steps_states_are_still_compared() {
+    // The recorder hears the DEM and the fluid on two writers, so a step's samples can land in the
+    // file after the grain states of the next step: the sample with the samples of step 5 moved
+    // behind the states of step 6 still answers bit for bit, every step compared.
+    use dumpsim::record::{Decimation, McapRecorder, ReadItem, Recorded, RecordingReader};
+    let d = crate::common::fresh_dir("feed-late");
+    let mut r = RecordingReader::open(std::path::Path::new(&sample())).unwrap();
+    let (mut items, mut scenario) = (vec![], None);
+    while let Some(i) = r.next_item().unwrap() {
+        match i {
+            ReadItem::Message {
+                message,
+                log_time,
+                publish_time,
+                ..
+            } => items.push((message, log_time, publish_time)),
+            ReadItem::Attachment { name, data } if name == "scenario.toml" => {
+                let text = String::from_utf8(data).unwrap();
+                scenario = Some(dumpsim::scenario::Scenario::from_toml(&text, "sample").unwrap());
+            }
+            _ => {}
+        }
+    }
+    let at = |items: &[(Recorded, u64, u64)], f: &dyn Fn(&Recorded) -> bool| {
+        items.iter().position(|(m, _, _)| f(m)).unwrap()
+    };
+    let late = items.remove(at(
+        &items,
+        &|m| matches!(m, Recorded::FluidSamples(s) if s.step == 5),
+    ));
+    let six = at(
+        &items,
+        &|m| matches!(m, Recorded::GrainStates(g) if g.step == 6),
+    );
+    items.insert(six + 1, late);
+    let path = d.join("late.mcap");
+    let mut rec =
+        McapRecorder::create(&path, &scenario.unwrap(), "/dumpsim", Decimation::default()).unwrap();
+    for (m, l, p) in &items {
+        rec.record(m, *l, *p).unwrap();
+    }
+    rec.finish().unwrap();
+    let (ok, out) = replay(
+        113,
+        &path.display().to_string(),
+        &format!("{EXE} node fluid"),
+    );
+    assert!(ok, "{out}");
+    assert!(
+        out.contains("201 steps fed; 201 answers bit-identical to the recording"),
+        "{out}"
+    );
+}

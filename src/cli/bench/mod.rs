@@ -72,16 +72,20 @@ pub enum BenchWhich {
         #[arg(long)]
         no_dump: bool,
     },
-    /// The recorder's cost: the default dump as two node processes without and with the recorder
-    /// node (one after the other, `--repeat` times), the recording's size, and replay throughput
+    /// The recorder's cost: the default dump as two node processes without the recorder node,
+    /// with it but no checkpoints, and with it and a checkpoint every `--checkpoint-every` steps
+    /// (one after the other, `--repeat` times), the recordings' sizes, and replay throughput
     /// (decode only, and decode + Rerun .rrd) in MB/s of MCAP. Run it inside a network namespace.
     Record {
-        /// Pairs of runs (without, with).
+        /// Rounds of the three runs.
         #[arg(long, default_value_t = 1)]
         repeat: usize,
         /// Scenario (default: the embedded default).
         #[arg(long)]
         scenario: Option<std::path::PathBuf>,
+        /// Checkpoint interval of the third run (coupling steps; `dumpsim run`'s default).
+        #[arg(long, default_value_t = 100)]
+        checkpoint_every: u64,
     },
     /// Lid-driven cavity at Re = 1000, lid CFL 0.5 (the OpenFOAM anchor), one thread: cell-steps per second.
     Fluid {
@@ -218,7 +222,11 @@ pub fn bench(which: BenchWhich) -> anyhow::Result<()> {
             rounds,
             no_dump,
         } => transport::bench_transport(&grains, rounds, no_dump),
-        BenchWhich::Record { repeat, scenario } => record::bench_record(repeat, scenario),
+        BenchWhich::Record {
+            repeat,
+            scenario,
+            checkpoint_every,
+        } => record::bench_record(repeat, scenario, checkpoint_every),
         BenchWhich::Fluid {
             cells,
             steps,

@@ -5,15 +5,26 @@ use super::*;
 pub(super) fn bench_record(
     repeat: usize,
     scenario: Option<std::path::PathBuf>,
+    checkpoint_every: u64,
 ) -> anyhow::Result<()> {
     let exe = std::env::current_exe()?;
     let base = std::env::temp_dir().join(format!("dumpsim-bench-record-{}", std::process::id()));
     std::fs::create_dir_all(&base)?;
-    let (mut without, mut with) = (vec![], vec![]);
+    // Without the recorder; with it and no checkpoints; with it and checkpoints.
+    let variants = [
+        ("without recorder".to_string(), None),
+        ("recorder, no checkpoints".to_string(), Some(0)),
+        (
+            format!("recorder, checkpoint every {checkpoint_every}"),
+            Some(checkpoint_every),
+        ),
+    ];
+    let mut secs_of = vec![vec![]; variants.len()];
+    let mut size_of = vec![0u64; variants.len()];
     let mut last_recording = None;
     for r in 0..repeat.max(1) {
-        for record in [false, true] {
-            let dir = base.join(format!("{r}-{record}"));
+        for (v, (label, every)) in variants.iter().enumerate() {
+            let dir = base.join(format!("{r}-{v}"));
             let rec = dir.join("run.mcap");
             let mut cmd = std::process::Command::new(&exe);
             cmd.args(["run", "--quiet", "--no-snapshots", "--out"])
@@ -22,36 +33,47 @@ pub(super) fn bench_record(
             if let Some(s) = &scenario {
                 cmd.arg("--scenario").arg(s);
             }
-            if record {
-                cmd.arg("--record").arg(&rec);
-            } else {
-                cmd.arg("--no-record");
+            match every {
+                Some(n) => {
+                    cmd.arg("--record")
+                        .arg(&rec)
+                        .args(["--checkpoint-every", &n.to_string()]);
+                }
+                None => {
+                    cmd.arg("--no-record");
+                }
             }
             let t = Instant::now();
             let st = cmd.status()?;
             let secs = t.elapsed().as_secs_f64();
             anyhow::ensure!(st.success(), "the run failed; see {}", dir.display());
-            println!(
-                "run {r} {}: {secs:.2} s wall",
-                if record {
-                    "with recorder   "
-                } else {
-                    "without recorder"
+            println!("run {r} {label:<34}: {secs:.2} s wall");
+            secs_of[v].push(secs);
+            if every.is_some() {
+                size_of[v] = std::fs::metadata(&rec)?.len();
+                if *every == Some(0) {
+                    last_recording = Some(rec);
                 }
-            );
-            if record {
-                with.push(secs);
-                last_recording = Some(rec);
-            } else {
-                without.push(secs);
             }
         }
     }
     let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
-    let (a, b) = (mean(&without), mean(&with));
+    let a = mean(&secs_of[0]);
+    for (v, (label, _)) in variants.iter().enumerate().skip(1) {
+        let b = mean(&secs_of[v]);
+        println!(
+            "{label}: {b:.2} s against {a:.2} s without the recorder ({:+.1} %), recording {:.2} MB",
+            100.0 * (b - a) / a,
+            size_of[v] as f64 / 1e6
+        );
+    }
+    let (c, d) = (mean(&secs_of[1]), mean(&secs_of[2]));
     println!(
-        "default dump, two node processes: {a:.2} s without, {b:.2} s with the recorder: {:+.1} %",
-        100.0 * (b - a) / a
+        "checkpoints: {:+.2} s ({:+.1} %) and {:+.2} MB ({:+.1} %) against the recording without",
+        d - c,
+        100.0 * (d - c) / c,
+        (size_of[2] as f64 - size_of[1] as f64) / 1e6,
+        100.0 * (size_of[2] as f64 - size_of[1] as f64) / size_of[1].max(1) as f64
     );
     let rec = last_recording.expect("at least one recorded run");
     let size = std::fs::metadata(&rec)?.len();

@@ -75,6 +75,7 @@ pub fn run(
     let result = match resume {
         Some(r) => {
             r.announce();
+            obs.snaps.skip_before(r.dem.time);
             recorder.note_resumed(&r.path, r.dem.step, r.dem.time);
             dumpsim::cosim::dump3::resume_dump3(
                 scenario,

@@ -2,7 +2,8 @@
 //! resumes from its recording — `dumpsim recover`, then `dumpsim run --resume` — and ends on the
 //! digests of the run that was never interrupted; the resumed recording says what it resumed from.
 //! A recording cut inside its last checkpoint resumes from the one before, and never offers a
-//! checkpoint that differs from the one written. A recording of another scenario is refused.
+//! checkpoint that differs from the one written. A recording of another scenario is refused. A 3D
+//! dump whose fluid node is killed resumes, as nodes, to the digests of the run in one process.
 
 use dumpsim::cosim::checkpoint::Side;
 use dumpsim::record::read::resumable;
@@ -15,8 +16,10 @@ fn digests(dir: &std::path::Path) -> (String, String) {
         .unwrap_or_else(|e| panic!("{}: {e}", dir.display()));
     let v: serde_json::Value = serde_json::from_str(&text).unwrap();
     let o = &v["outcome"];
+    // 2D summaries hold the grains' digest under `dump`, 3D ones beside the fluid's.
+    let grains = o["dump"]["digest"].as_str().or(o["digest"].as_str());
     (
-        o["dump"]["digest"].as_str().unwrap().to_string(),
+        grains.unwrap().to_string(),
         o["fluid_digest"].as_str().unwrap().to_string(),
     )
 }
@@ -181,4 +184,35 @@ fn a_recording_cut_inside_a_checkpoint_resumes_from_the_one_before() {
         !ok && text.contains("resume with the scenario the run was started with"),
         "{text}"
     );
+}
+
+/// 60 spheres into 4 cm of water, periodic in y, 0.4 s after the release (80 coupling steps).
+const TINY_3D: &str = "name = \"killed-3d\"\ndimensions = 3\n[water]\ndepth = 0.04\n[tank]\nwidth = 0.3\nlength = 0.012\n[barge]\ncenter = 0.15\n[grains]\ncount = 15\n[run]\nend_time = 0.4\n";
+
+#[test]
+fn a_3d_run_whose_fluid_node_is_killed_resumes_to_the_digests_of_one_process() {
+    let d = crate::common::fresh_dir("killed-3d");
+    std::fs::write(d.join("s.toml"), TINY_3D).unwrap();
+    let b = env!("CARGO_BIN_EXE_dumpsim");
+    let script = format!(
+        "cd {dir}; B={b}; \
+         $B run --in-process --quiet --no-snapshots --no-record --scenario s.toml --out whole \
+           > whole.txt 2>&1; echo whole=$?; \
+         env DUMPSIM_KILL_FLUID_AT_STEP=50 $B run --quiet --no-snapshots --scenario s.toml \
+           --out killed --record killed.mcap --checkpoint-every 20 > killed.txt 2>&1; echo killed=$?; \
+         $B run --quiet --no-snapshots --resume killed.mcap --out resumed --no-record \
+           > resumed.txt 2>&1; echo resumed=$?",
+        dir = d.display()
+    );
+    let (ok, text) = crate::common::in_netns_domain(105, &script);
+    let log = |name: &str| std::fs::read_to_string(d.join(name)).unwrap_or_default();
+    assert!(ok && text.contains("whole=0"), "{text}{}", log("whole.txt"));
+    assert!(!text.contains("killed=0"), "{}", log("killed.txt"));
+    assert!(text.contains("resumed=0"), "{}", log("resumed.txt"));
+    let out = log("resumed.txt");
+    assert!(
+        out.contains("from its checkpoint of step 40") || out.contains("of step 20"),
+        "{out}"
+    );
+    assert_eq!(digests(&d.join("resumed")), digests(&d.join("whole")));
 }

@@ -91,7 +91,8 @@ pub struct RunArgs {
     /// run that never stopped, writing a new recording (a file cut short is read up to its last
     /// complete chunk). The scenario is the recording's unless `--scenario` is given; either way
     /// it must be the one the checkpoint was made with.
-    #[arg(long, value_name = "REC")]
+    /// (A fluid node of your own, `--fluid-cmd`, cannot be restored: resume a run of ours.)
+    #[arg(long, value_name = "REC", conflicts_with = "fluid_cmd")]
     resume: Option<PathBuf>,
     /// With `--resume`: the last checkpoint at or before this simulated time (s) instead.
     #[arg(long, requires = "resume", value_name = "TIME")]

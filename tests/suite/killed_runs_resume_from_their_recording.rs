@@ -183,7 +183,18 @@ fn a_recording_cut_inside_a_checkpoint_resumes_from_the_one_before() {
     assert!(
         !ok && text.contains("resume with the scenario the run was started with"),
         "{text}"
-    );
+    ); // A time before the release, and a file that is no recording, are refused with the reason.
+    let (ok, text) = run(&[
+        "--resume",
+        "whole.mcap",
+        "--at=-1",
+        "--out",
+        "neg",
+        "--no-record",
+    ]);
+    assert!(!ok && text.contains("--at -1"), "{text}");
+    let (ok, text) = run(&["--resume", "s.toml", "--out", "toml", "--no-record"]);
+    assert!(!ok && text.contains("not an MCAP file"), "{text}");
 }
 
 /// 60 spheres into 4 cm of water, periodic in y, 0.4 s after the release (80 coupling steps).

@@ -42,6 +42,12 @@ pub fn prepare(
     scenario: Option<&PathBuf>,
     o: &Overrides,
 ) -> anyhow::Result<Resume> {
+    if let Some(t) = at {
+        anyhow::ensure!(
+            t.is_finite() && t >= 0.0,
+            "--at {t}: give a simulated time after the release, in seconds (0 or more)"
+        );
+    }
     let r = dumpsim::record::read::resumable(rec)
         .with_context(|| format!("cannot resume from {}", rec.display()))?;
     if let Some(t) = &r.truncated {

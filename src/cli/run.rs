@@ -388,6 +388,23 @@ pub fn run(mut args: RunArgs) -> anyhow::Result<()> {
     });
     std::fs::create_dir_all(&out)
         .with_context(|| format!("cannot create output folder {}", out.display()))?;
+    run_in(&args, &scenario, &out, resume.as_ref())?;
+    if let Some(r) = &resume {
+        resume::note_in_summary(&out, r)?;
+    }
+    Ok(())
+}
+
+/// The run of `scenario` into `out`, fresh or resumed.
+fn run_in(
+    args: &RunArgs,
+    scenario: &Scenario,
+    out: &PathBuf,
+    resume: Option<&resume::Resume>,
+) -> anyhow::Result<()> {
+    let resume = resume.cloned();
+    let scenario = scenario.clone();
+    let out = out.clone();
     if scenario.dimensions == 3 {
         return three::run(&args, &scenario, &out, resume.as_ref());
     }

@@ -226,4 +226,9 @@ fn a_3d_run_whose_fluid_node_is_killed_resumes_to_the_digests_of_one_process() {
         "{out}"
     );
     assert_eq!(digests(&d.join("resumed")), digests(&d.join("whole")));
+    // Its summary says where it resumed from.
+    let v: serde_json::Value =
+        serde_json::from_str(&log("resumed/summary.json")).expect("summary.json");
+    let step = v["resumed_from"]["step"].as_u64();
+    assert!(matches!(step, Some(40 | 20)), "{}", v["resumed_from"]);
 }

@@ -109,3 +109,26 @@ pub fn prepare(
         fluid,
     })
 }
+
+/// Adds to the run's `summary.json` where it resumed from: `resumed_from` (the recording, the
+/// step and time of the checkpoint), and that its wall time covers only the part run after it.
+pub fn note_in_summary(out: &Path, r: &Resume) -> anyhow::Result<()> {
+    let p = out.join("summary.json");
+    let text =
+        std::fs::read_to_string(&p).with_context(|| format!("cannot read {}", p.display()))?;
+    let mut v: serde_json::Value =
+        serde_json::from_str(&text).with_context(|| format!("cannot read {}", p.display()))?;
+    if let Some(o) = v.as_object_mut() {
+        o.insert(
+            "resumed_from".into(),
+            serde_json::json!({
+                "recording": r.path.display().to_string(),
+                "step": r.dem.step,
+                "time_s": r.dem.time,
+                "note": "wall_time_s and real_time_factor cover the part run after the checkpoint",
+            }),
+        );
+    }
+    std::fs::write(&p, serde_json::to_string_pretty(&v)?)
+        .with_context(|| format!("cannot write {}", p.display()))
+}

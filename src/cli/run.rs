@@ -399,17 +399,17 @@ pub fn run(mut args: RunArgs) -> anyhow::Result<()> {
 fn run_in(
     args: &RunArgs,
     scenario: &Scenario,
-    out: &PathBuf,
+    out: &std::path::Path,
     resume: Option<&resume::Resume>,
 ) -> anyhow::Result<()> {
     let resume = resume.cloned();
     let scenario = scenario.clone();
-    let out = out.clone();
+    let out = out.to_path_buf();
     if scenario.dimensions == 3 {
-        return three::run(&args, &scenario, &out, resume.as_ref());
+        return three::run(args, &scenario, &out, resume.as_ref());
     }
     if !args.in_process {
-        let run = launch::launch(&args, &scenario, &out, resume.as_ref())?;
+        let run = launch::launch(args, &scenario, &out, resume.as_ref())?;
         let note = format!(
             "  (DEM and fluid ran as two ROS 2 node processes, namespace {}; logs dem.log and fluid.log)",
             run.namespace
@@ -430,7 +430,7 @@ fn run_in(
     crate::cli::signals::install();
     let mut clock = WallClock::start();
     let mut obs = Watch::new(bar(args.quiet), args.snapshots.clone(), out.clone());
-    let rec_path = recording_path(&args, &scenario);
+    let rec_path = recording_path(args, &scenario);
     let mut recorder = crate::cli::record::InProcessRecorder::new(
         &scenario,
         rec_path.as_deref(),

@@ -366,13 +366,6 @@ impl Scenario {
             "contact.rolling_friction_3d",
             self.contact.rolling_friction_3d,
         )?;
-        if self.coupling.exchange != super::Exchange::Serial {
-            return Err(invalid(
-                "coupling.exchange",
-                "\"parallel\"",
-                "a 3D run exchanges \"serial\" only so far",
-            ));
-        }
         Ok(())
     }
 }

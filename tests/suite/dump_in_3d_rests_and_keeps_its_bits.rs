@@ -4,7 +4,8 @@
 //! — the DEM and the fluid as two node processes over DDS in lockstep, or in one process — gives
 //! the bits of the library's run, with its figures (the profile, the plan view, the descent and
 //! vertical sections) and a recording that replays into a 3D Rerun view and, fed to a fluid node,
-//! gets the recorded samples back to the bit.
+//! gets the recorded samples back to the bit. In the parallel exchange too, the nodes give the
+//! library's bits.
 
 use dumpsim::cosim::driver::{NoClock, Quiet};
 use dumpsim::cosim::dump3::run_dump3;
@@ -233,5 +234,49 @@ fn a_3d_sweep_over_tank_lengths_runs_each_length_with_its_load() {
     assert!(
         !out.status.success() && err.contains("--dimensions 3"),
         "{err}"
+    );
+}
+
+#[test]
+fn a_3d_dump_in_parallel_exchange_runs_as_nodes_to_the_bits_of_one_process() {
+    // The parallel exchange (the fluid one interval late) in 3D: the nodes over DDS give the
+    // library's bits, the dump rests, and it is another run than the serial one.
+    let mut s = tiny(1);
+    s.coupling.exchange = dumpsim::scenario::Exchange::Parallel;
+    let lib = run_dump3(
+        &s,
+        dumpsim::threads::workers(Some(1)).unwrap(),
+        &mut Quiet,
+        &mut NoClock,
+    )
+    .unwrap();
+    assert_eq!(lib.ended_by, EndReason::Rest);
+    let serial = run_dump3(
+        &tiny(1),
+        dumpsim::threads::workers(Some(1)).unwrap(),
+        &mut Quiet,
+        &mut NoClock,
+    )
+    .unwrap();
+    assert_ne!(lib.fluid_digest, serial.fluid_digest);
+    let d = crate::common::fresh_dir("3d-parallel");
+    std::fs::write(d.join("tiny.toml"), TINY).unwrap();
+    let (ok, text) = crate::common::in_netns_domain(
+        115,
+        &format!(
+            "{} run --quiet --no-snapshots --no-record --exchange parallel --scenario {} --out {}",
+            env!("CARGO_BIN_EXE_dumpsim"),
+            d.join("tiny.toml").display(),
+            d.join("run").display()
+        ),
+    );
+    assert!(ok, "{text}");
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("run/summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(v["outcome"]["digest"].as_str(), Some(lib.digest.as_str()));
+    assert_eq!(
+        v["outcome"]["fluid_digest"].as_str(),
+        Some(lib.fluid_digest.as_str())
     );
 }

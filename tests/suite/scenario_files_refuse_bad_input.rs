@@ -188,8 +188,12 @@ fn three_dimensional_keys_are_checked() {
     );
     let m = refused("dimensions = 3\n[barge]\nopening = \"sliding\"\n");
     assert!(m.contains("barge.opening") && m.contains("instant"), "{m}");
-    let m = refused("dimensions = 3\n[coupling]\nexchange = \"parallel\"\n");
-    assert!(m.contains("coupling.exchange"), "{m}");
+    // The parallel exchange runs in 3D as in 2D (test in dump_in_3d_rests_and_keeps_its_bits).
+    Scenario::from_toml(
+        "dimensions = 3\n[coupling]\nexchange = \"parallel\"\n",
+        "parallel",
+    )
+    .unwrap();
     let m = refused("dimensions = 3\n[grains]\ncount = 3000\n");
     assert!(
         m.contains("grains.count") && m.contains("barge.wall_height"),

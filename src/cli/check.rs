@@ -326,6 +326,7 @@ pub fn check(a: CheckArgs) -> anyhow::Result<()> {
             &mut |_| {},
             stop,
             &mut watch,
+            None,
         )
         .map(|o| o.intervals)
     } else {
@@ -336,6 +337,7 @@ pub fn check(a: CheckArgs) -> anyhow::Result<()> {
             &mut |_| {},
             stop,
             &mut watch,
+            None,
         )
         .map(|o| o.intervals)
     };

@@ -108,14 +108,13 @@ fn config(a: &NodeArgs) -> anyhow::Result<TransportConfig> {
     a.security.apply(c)
 }
 
-/// The node's own checkpoint of `--resume REC --resume-step K`, into `c`.
+/// The node's own checkpoint of `--resume REC --resume-step K`, if it was given.
 fn resume_side(
     a: &NodeArgs,
     side: dumpsim::cosim::checkpoint::Side,
-    c: &mut TransportConfig,
-) -> anyhow::Result<()> {
+) -> anyhow::Result<Option<dumpsim::cosim::checkpoint::Checkpoint>> {
     let (Some(rec), Some(k)) = (&a.resume, a.resume_step) else {
-        return Ok(());
+        return Ok(None);
     };
     let r = dumpsim::record::read::resumable(rec)
         .with_context(|| format!("cannot resume from {}", rec.display()))?;
@@ -127,8 +126,7 @@ fn resume_side(
             r.checkpoints.complete_steps()
         )
     })?;
-    c.resume = Some(Box::new(cp));
-    Ok(())
+    Ok(Some(cp.clone()))
 }
 
 fn write(out: &Option<PathBuf>, name: &str, json: String) -> anyhow::Result<()> {
@@ -145,8 +143,8 @@ pub fn node(kind: NodeKind) -> anyhow::Result<()> {
         NodeKind::Dem(a) => {
             let s = load_scenario(a.scenario.as_ref(), &Default::default())?;
             crate::cli::limits::check(&s, a.max_memory)?;
-            let mut c = config(&a)?;
-            resume_side(&a, dumpsim::cosim::checkpoint::Side::Dem, &mut c)?;
+            let c = config(&a)?;
+            let resume = resume_side(&a, dumpsim::cosim::checkpoint::Side::Dem)?;
             tracing::info!(domain = c.domain, namespace = %c.namespace, discovery = ?c.discovery, dimensions = s.dimensions, "DEM node");
             crate::cli::signals::install();
             // `fill T MAX` while the load settles in the barge, `progress T END` during the dump.
@@ -167,7 +165,7 @@ pub fn node(kind: NodeKind) -> anyhow::Result<()> {
                 }
             };
             if s.dimensions == 3 {
-                return dem_node3(&a, &s, c, &mut progress);
+                return dem_node3(&a, &s, c, &mut progress, resume.as_ref());
             }
             let o = match dumpsim::nodes::run_dem_node(
                 &s,
@@ -175,6 +173,7 @@ pub fn node(kind: NodeKind) -> anyhow::Result<()> {
                 dumpsim::threads::workers(a.threads)?,
                 &mut progress,
                 &crate::cli::signals::stop_requested,
+                resume.as_ref(),
             ) {
                 Ok(o) => o,
                 Err(dumpsim::nodes::NodeError::Stopped { step, partial }) => {
@@ -204,15 +203,15 @@ pub fn node(kind: NodeKind) -> anyhow::Result<()> {
         NodeKind::Fluid(a) => {
             let s = load_scenario(a.scenario.as_ref(), &Default::default())?;
             crate::cli::limits::check(&s, a.max_memory)?;
-            let mut c = config(&a)?;
-            resume_side(&a, dumpsim::cosim::checkpoint::Side::Fluid, &mut c)?;
+            let c = config(&a)?;
+            let resume = resume_side(&a, dumpsim::cosim::checkpoint::Side::Fluid)?;
             tracing::info!(domain = c.domain, namespace = %c.namespace, discovery = ?c.discovery, dimensions = s.dimensions, "fluid node");
             crate::cli::signals::install();
             let mut snaps = crate::cli::run::Snapshots::new(
                 a.snapshots.clone(),
                 a.out.clone().unwrap_or_else(|| PathBuf::from(".")),
             );
-            if let Some(cp) = &c.resume {
+            if let Some(cp) = &resume {
                 snaps.skip_before(cp.time);
             }
             let grains = |st: &dumpsim::cosim::messages::GrainStates| {
@@ -227,14 +226,21 @@ pub fn node(kind: NodeKind) -> anyhow::Result<()> {
                      f: &dumpsim::cosim::side3::FluidSide3| {
                         snaps.due(st.time, &s, || grains(st), f)
                     };
-                dumpsim::nodes::run_fluid_node3(&s, c, a.model, &mut observe, stop)?
+                dumpsim::nodes::run_fluid_node3(
+                    &s,
+                    c,
+                    a.model,
+                    &mut observe,
+                    stop,
+                    resume.as_ref(),
+                )?
             } else {
                 let mut observe =
                     |st: &dumpsim::cosim::messages::GrainStates,
                      f: &dumpsim::cosim::fluid_side::FluidSide| {
                         snaps.due(st.time, &s, || grains(st), f)
                     };
-                dumpsim::nodes::run_fluid_node(&s, c, a.model, &mut observe, stop)?
+                dumpsim::nodes::run_fluid_node(&s, c, a.model, &mut observe, stop, resume.as_ref())?
             };
             for f in &snaps.written {
                 println!("figure written to {}", f.display());
@@ -264,9 +270,11 @@ pub fn node(kind: NodeKind) -> anyhow::Result<()> {
                     .map_err(anyhow::Error::msg)?,
                 idle_timeout: r.idle_timeout,
                 resumed_from: match (&a.resume, a.resume_step) {
-                    (Some(rec), Some(k)) => {
-                        Some((rec.display().to_string(), k, k as f64 * s.coupling.interval))
-                    }
+                    (Some(rec), Some(k)) => Some(dumpsim::record::ResumedFrom {
+                        recording: rec.display().to_string(),
+                        step: k,
+                        time: k as f64 * s.coupling.interval,
+                    }),
                     _ => None,
                 },
             };
@@ -330,6 +338,7 @@ fn dem_node3(
     s: &dumpsim::scenario::Scenario,
     c: TransportConfig,
     progress: &mut dyn FnMut(dumpsim::scenario::barge::Progress),
+    resume: Option<&dumpsim::cosim::checkpoint::Checkpoint>,
 ) -> anyhow::Result<()> {
     let o = match dumpsim::nodes::run_dem_node3(
         s,
@@ -338,6 +347,7 @@ fn dem_node3(
         progress,
         &crate::cli::signals::stop_requested,
         &mut dumpsim::nodes::NoWatch,
+        resume,
     ) {
         Ok(o) => o,
         Err(dumpsim::nodes::NodeError::Stopped3 { step, partial }) => {

@@ -113,7 +113,12 @@ impl InProcessRecorder {
     /// Notes in the recording that the run resumed from step `step` of the recording `from`.
     pub fn note_resumed(&mut self, from: &Path, step: u64, time: f64) {
         if let Some(r) = self.rec.as_mut() {
-            if let Err(e) = r.note_resumed(&from.display().to_string(), step, time) {
+            let from = dumpsim::record::ResumedFrom {
+                recording: from.display().to_string(),
+                step,
+                time,
+            };
+            if let Err(e) = r.note_resumed(&from) {
                 tracing::error!("{e}; the run goes on without recording");
                 self.error = Some(e);
             }

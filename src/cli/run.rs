@@ -402,24 +402,21 @@ fn run_in(
     out: &std::path::Path,
     resume: Option<&resume::Resume>,
 ) -> anyhow::Result<()> {
-    let resume = resume.cloned();
-    let scenario = scenario.clone();
-    let out = out.to_path_buf();
     if scenario.dimensions == 3 {
-        return three::run(args, &scenario, &out, resume.as_ref());
+        return three::run(args, scenario, out, resume);
     }
     if !args.in_process {
-        let run = launch::launch(args, &scenario, &out, resume.as_ref())?;
+        let run = launch::launch(args, scenario, out, resume)?;
         let note = format!(
             "  (DEM and fluid ran as two ROS 2 node processes, namespace {}; logs dem.log and fluid.log)",
             run.namespace
         );
-        let figures = launch::snapshot_files(&out);
+        let figures = launch::snapshot_files(out);
         return report(
-            &scenario,
+            scenario,
             &run.outcome,
             run.wall,
-            &out,
+            out,
             figures,
             run.recorded,
             Some(&note),
@@ -429,23 +426,21 @@ fn run_in(
     // Ctrl-C and SIGTERM stop the run after the interval under way, with a partial summary.
     crate::cli::signals::install();
     let mut clock = WallClock::start();
-    let mut obs = Watch::new(bar(args.quiet), args.snapshots.clone(), out.clone());
-    let rec_path = recording_path(args, &scenario);
+    let mut obs = Watch::new(bar(args.quiet), args.snapshots.clone(), out.to_path_buf());
+    let rec_path = recording_path(args, scenario);
     let mut recorder = crate::cli::record::InProcessRecorder::new(
-        &scenario,
+        scenario,
         rec_path.as_deref(),
         &args.recording,
         20,
     )?
     .with_checkpoints(args.checkpoint_every);
     let workers = dumpsim::threads::workers(args.threads)?;
-    let result = match &resume {
+    let result = match resume {
         Some(r) => {
-            r.announce();
-            obs.snaps.skip_before(r.dem.time);
-            recorder.note_resumed(&r.path, r.dem.step, r.dem.time);
+            r.begin_in_process(&mut obs.snaps, &mut recorder);
             dumpsim::cosim::driver::resume_coupled(
-                &scenario,
+                scenario,
                 &r.dem,
                 &r.fluid,
                 &mut crate::cli::record::Both(&mut obs, &mut recorder),
@@ -454,7 +449,7 @@ fn run_in(
             )
         }
         None => run_coupled_on(
-            &scenario,
+            scenario,
             &mut crate::cli::record::Both(&mut obs, &mut recorder),
             &mut clock,
             workers,
@@ -467,7 +462,7 @@ fn run_in(
             obs.bar.finish_and_clear();
             report_recording(&recorded);
             let (_, path) = write_summary(
-                &scenario,
+                scenario,
                 &partial,
                 clock.now(),
                 &out.join("summary-partial.json"),
@@ -484,10 +479,10 @@ fn run_in(
         .with_context(|| format!("cannot write the scenario into {}", out.display()))?;
     let figures = std::mem::take(&mut obs.snaps.written);
     report(
-        &scenario,
+        scenario,
         &outcome,
         clock.now(),
-        &out,
+        out,
         figures,
         recorded,
         None,

@@ -69,23 +69,21 @@ pub enum Side {
     Fluid,
 }
 
+impl crate::scenario::Choice for Side {
+    const NAMES: &'static [(&'static str, Self)] = &[("dem", Side::Dem), ("fluid", Side::Fluid)];
+}
+
 impl Side {
     /// The `side` string on the wire.
     pub fn name(self) -> &'static str {
-        match self {
-            Side::Dem => "dem",
-            Side::Fluid => "fluid",
-        }
+        crate::scenario::Choice::name(self)
     }
+}
 
-    /// The side a `side` string names.
-    pub fn parse(s: &str) -> Option<Side> {
-        match s {
-            "dem" => Some(Side::Dem),
-            "fluid" => Some(Side::Fluid),
-            _ => None,
-        }
-    }
+/// Whether a run that checkpoints every `every` coupling steps (0: never) writes one at the cut of
+/// step `k`: at every multiple of `every` after step 0 (a run can start from the scenario there).
+pub fn due(every: u64, k: u64) -> bool {
+    every > 0 && k > 0 && k.is_multiple_of(every)
 }
 
 /// Why a checkpoint cannot be used.
@@ -136,6 +134,14 @@ pub enum CheckpointError {
         want: &'static str,
         /// The dimensions expected.
         want_dims: u8,
+    },
+    /// The two sides' checkpoints are of different steps.
+    #[error("the DEM's checkpoint is of step {dem}, the fluid's of step {fluid}: resume from a pair of one step")]
+    Steps {
+        /// The DEM's step.
+        dem: u64,
+        /// The fluid's step.
+        fluid: u64,
     },
     /// The payload does not decode, or does not fit the side built from the scenario.
     #[error("checkpoint payload of the {side} side does not decode: {reason}")]
@@ -239,20 +245,14 @@ pub struct Checkpoint {
 }
 
 impl Checkpoint {
-    /// A checkpoint of this build for scenario `s`.
-    pub fn new(
-        side: Side,
-        dimensions: u8,
-        step: u64,
-        time: Real,
-        s: &Scenario,
-        payload: Vec<u8>,
-    ) -> Self {
+    /// A checkpoint of this build of step `step` of a run of scenario `s` (its dimensions; the
+    /// time of the step, k Δt_c, as both sides count it).
+    pub fn new(side: Side, step: u64, s: &Scenario, payload: Vec<u8>) -> Self {
         Self {
             side,
-            dimensions,
+            dimensions: s.dimensions,
             step,
-            time,
+            time: step as Real * s.coupling.interval,
             scenario_digest: s.digest(),
             physics: physics_id(),
             version: CONTRACT_VERSION,
@@ -365,21 +365,33 @@ wire_message! {
     }
 }
 
-/// The parts of one checkpoint gathered so far.
+/// The parts of one checkpoint gathered so far: its first part's header (without data) and the
+/// data by part index.
 #[derive(Debug, Clone)]
 struct Gathering {
-    first: CheckpointPart,
+    header: CheckpointPart,
     data: BTreeMap<u32, Vec<u8>>,
 }
 
-/// Checkpoints put together from their parts, in any order; repeats ignored. Only a checkpoint
-/// whose parts are all there, agree on the header, and whose bytes have the size and digest they
-/// announce is complete.
+/// Whether two parts belong to the same checkpoint: every header field but the part index agrees.
+fn same_checkpoint(a: &CheckpointPart, b: &CheckpointPart) -> bool {
+    (a.version, a.format, &a.side, a.dimensions, a.step)
+        == (b.version, b.format, &b.side, b.dimensions, b.step)
+        && a.time.to_bits() == b.time.to_bits()
+        && (a.scenario_digest, a.physics, a.parts, a.size, a.digest)
+            == (b.scenario_digest, b.physics, b.parts, b.size, b.digest)
+}
+
+/// Checkpoints put together from their parts, in any order; repeats ignored. A checkpoint is
+/// complete once its parts are all there, agree on the header, and its bytes have the size and
+/// digest they announce; it is put together and checked once, when its last part arrives.
 #[derive(Debug, Clone, Default)]
 pub struct CheckpointSet {
     gathering: BTreeMap<(u64, Side), Gathering>,
+    complete: BTreeMap<(u64, Side), Checkpoint>,
     /// Parts that could not belong to any checkpoint (unknown side, part index beyond the count,
-    /// a header that disagrees with the checkpoint's other parts).
+    /// a header that disagrees with the checkpoint's other parts), and checkpoints whose bytes did
+    /// not match their digest.
     pub refused: usize,
 }
 
@@ -391,44 +403,34 @@ impl CheckpointSet {
 
     /// Takes one part.
     pub fn add(&mut self, p: CheckpointPart) {
-        let Some(side) = Side::parse(&p.side) else {
+        let Ok(side) = <Side as crate::scenario::Choice>::parse(&p.side) else {
             self.refused += 1;
             return;
         };
-        if p.part >= p.parts {
-            self.refused += 1;
+        let key = (p.step, side);
+        if p.part >= p.parts || self.complete.contains_key(&key) {
+            self.refused += usize::from(p.part >= p.parts);
             return;
         }
-        let g = self
-            .gathering
-            .entry((p.step, side))
-            .or_insert_with(|| Gathering {
-                first: CheckpointPart {
-                    data: Vec::new(),
-                    ..p.clone()
-                },
-                data: BTreeMap::new(),
-            });
-        let same = CheckpointPart {
-            data: Vec::new(),
-            part: g.first.part,
-            ..p.clone()
-        } == g.first;
-        if !same {
+        let g = self.gathering.entry(key).or_insert_with(|| Gathering {
+            header: CheckpointPart {
+                data: Vec::new(),
+                ..p.clone()
+            },
+            data: BTreeMap::new(),
+        });
+        if !same_checkpoint(&g.header, &p) {
             self.refused += 1;
             return;
         }
         g.data.entry(p.part).or_insert(p.data);
-    }
-
-    /// The complete checkpoint of `side` at `step`, if there is one.
-    pub fn get(&self, step: u64, side: Side) -> Option<Checkpoint> {
-        let g = self.gathering.get(&(step, side))?;
-        let h = &g.first;
-        if g.data.len() != h.parts as usize {
-            return None;
+        if g.data.len() < g.header.parts as usize {
+            return;
         }
-        let payload: Vec<u8> = g.data.values().flatten().copied().collect();
+        let Some(g) = self.gathering.remove(&key) else {
+            return;
+        };
+        let h = g.header;
         let c = Checkpoint {
             side,
             dimensions: h.dimensions,
@@ -438,18 +440,26 @@ impl CheckpointSet {
             physics: h.physics,
             version: h.version,
             format: h.format,
-            payload,
+            payload: g.data.into_values().flatten().collect(),
         };
-        (c.payload.len() as u64 == h.size && c.payload_digest() == h.digest).then_some(c)
+        if c.payload.len() as u64 == h.size && c.payload_digest() == h.digest {
+            self.complete.insert(key, c);
+        } else {
+            self.refused += 1;
+        }
+    }
+
+    /// The complete checkpoint of `side` at `step`, if there is one.
+    pub fn get(&self, step: u64, side: Side) -> Option<&Checkpoint> {
+        self.complete.get(&(step, side))
     }
 
     /// The steps with a complete checkpoint of both sides, ascending.
     pub fn complete_steps(&self) -> Vec<u64> {
-        let mut steps: Vec<u64> = self.gathering.keys().map(|(k, _)| *k).collect();
-        steps.dedup();
-        steps
-            .into_iter()
-            .filter(|&k| self.get(k, Side::Dem).is_some() && self.get(k, Side::Fluid).is_some())
+        self.complete
+            .keys()
+            .filter(|(k, side)| *side == Side::Dem && self.get(*k, Side::Fluid).is_some())
+            .map(|(k, _)| *k)
             .collect()
     }
 
@@ -457,15 +467,19 @@ impl CheckpointSet {
     /// never wrote it), ascending.
     pub fn incomplete_steps(&self) -> Vec<u64> {
         let complete = self.complete_steps();
-        let mut steps: Vec<u64> = self.gathering.keys().map(|(k, _)| *k).collect();
+        let mut steps: Vec<u64> = (self.gathering.keys())
+            .chain(self.complete.keys())
+            .map(|(k, _)| *k)
+            .filter(|k| !complete.contains(k))
+            .collect();
+        steps.sort_unstable();
         steps.dedup();
-        steps.retain(|k| !complete.contains(k));
         steps
     }
 
     /// The latest complete pair (DEM, fluid) at a simulated time no later than `at` (any time when
     /// `None`).
-    pub fn latest(&self, at: Option<Real>) -> Option<(Checkpoint, Checkpoint)> {
+    pub fn latest(&self, at: Option<Real>) -> Option<(&Checkpoint, &Checkpoint)> {
         self.complete_steps().into_iter().rev().find_map(|k| {
             let d = self.get(k, Side::Dem)?;
             if at.is_some_and(|t| d.time > t + 1e-12) {
@@ -480,15 +494,9 @@ impl CheckpointSet {
 mod tests {
     use super::*;
 
+    /// A checkpoint of the default scenario (5 ms steps: step 20 is at 0.1 s).
     fn sample(payload: Vec<u8>, side: Side, step: u64) -> Checkpoint {
-        Checkpoint::new(
-            side,
-            2,
-            step,
-            0.1 * step as Real,
-            &Scenario::default(),
-            payload,
-        )
+        Checkpoint::new(side, step, &Scenario::default(), payload)
     }
 
     #[test]
@@ -504,8 +512,8 @@ mod tests {
             set.add(p.clone());
             set.add(p.clone());
         }
-        assert_eq!(set.get(40, Side::Dem), Some(c.clone()));
-        assert_eq!(set.latest(None), Some((c, f)));
+        assert_eq!(set.get(40, Side::Dem), Some(&c));
+        assert_eq!(set.latest(None), Some((&c, &f)));
         assert_eq!(set.refused, 0);
     }
 
@@ -538,13 +546,14 @@ mod tests {
             set2.add(p);
         }
         assert_eq!(set2.latest(None), None);
+        assert_eq!(set2.refused, 1);
         // `at` picks an earlier checkpoint.
         for p in late.parts(300) {
             set.add(p);
         }
         assert_eq!(set.latest(None).map(|(d, _)| d.step), Some(40));
-        assert_eq!(set.latest(Some(3.0)).map(|(d, _)| d.step), Some(20));
-        assert_eq!(set.latest(Some(1.0)), None);
+        assert_eq!(set.latest(Some(0.15)).map(|(d, _)| d.step), Some(20));
+        assert_eq!(set.latest(Some(0.05)), None);
     }
 
     #[test]

@@ -112,6 +112,10 @@ pub trait DemPart {
     ) -> Result<Self, CheckpointError>
     where
         Self: Sized;
+    /// The side's checkpoint of step `k` of a run of `s` ([`DemPart::save`] with its header).
+    fn checkpoint(&self, k: u64, s: &Scenario) -> Result<Checkpoint, CheckpointError> {
+        Ok(Checkpoint::new(Side::Dem, k, s, self.save()?))
+    }
 }
 
 /// The fluid side of the lockstep as the driver and the fluid node see it, in 2D ([`FluidSide`])
@@ -133,6 +137,10 @@ pub trait FluidPart {
     fn save(&self) -> Result<Vec<u8>, CheckpointError>;
     /// Puts back a [`FluidPart::save`] onto this side, built from the same scenario.
     fn restore(&mut self, payload: &[u8]) -> Result<(), CheckpointError>;
+    /// The side's checkpoint of step `k` of a run of `s` ([`FluidPart::save`] with its header).
+    fn checkpoint(&self, k: u64, s: &Scenario) -> Result<Checkpoint, CheckpointError> {
+        Ok(Checkpoint::new(Side::Fluid, k, s, self.save()?))
+    }
 }
 
 /// What a fluid side reports at the end of a run.
@@ -530,12 +538,9 @@ pub fn resumed_sides<D: DemPart, F: FluidPart>(
     dem_cp.check(s, Side::Dem, D::DIMENSIONS)?;
     fluid_cp.check(s, Side::Fluid, D::DIMENSIONS)?;
     if dem_cp.step != fluid_cp.step {
-        return Err(CheckpointError::Payload {
-            side: "fluid",
-            reason: format!(
-                "the fluid's checkpoint is of step {}, the DEM's of step {}",
-                fluid_cp.step, dem_cp.step
-            ),
+        return Err(CheckpointError::Steps {
+            dem: dem_cp.step,
+            fluid: fluid_cp.step,
         });
     }
     let dem = D::load(&dem_cp.payload, s, workers)?;
@@ -639,16 +644,8 @@ pub fn drive_from<D: DemPart, F: FluidPart>(
                         if obs.stop_requested() {
                             return Err(CoupledError::Interrupted { step: k });
                         }
-                        let every = obs.checkpoint_every();
-                        if every > 0 && k.is_multiple_of(every) {
-                            let time = dem.time_of(k);
-                            let d =
-                                Checkpoint::new(Side::Dem, D::DIMENSIONS, k, time, s, dem.save()?);
-                            let f = fluid.save()?;
-                            obs.checkpoint(
-                                &d,
-                                &Checkpoint::new(Side::Fluid, D::DIMENSIONS, k, time, s, f),
-                            );
+                        if super::checkpoint::due(obs.checkpoint_every(), k) {
+                            obs.checkpoint(&dem.checkpoint(k, s)?, &fluid.checkpoint(k, s)?);
                         }
                     }
                     let t = clock.now();

@@ -369,19 +369,16 @@ pub struct StepReport {
     pub pressure: SolveStats,
 }
 
-/// What a [`FluidWorld`] carries from one step to the next, for a checkpoint: u, w, ρ, the applied
-/// accelerations and the two predictor fields (the projection swaps them with u and w, so their
-/// ghosts are read again), the kinematic pressure of the last solve (the next solve starts from
-/// it), the right-hand side, time and step. Grid, parameters, boundaries and the pressure solver's
-/// factors are rebuilt from the scenario.
+/// What a fluid carries from one step to the next, for a checkpoint: its arrays by name, time and
+/// step. In 2D ([`FluidWorld::state`]) u, w, ρ, the applied accelerations, the two predictor
+/// fields (the projection swaps them with u and w, so their ghosts are read again), the kinematic
+/// pressure of the last solve (the next solve starts from it) and the right-hand side; in 3D
+/// ([`three::Fluid3::state`]) u, v, w, ρ, the accelerations and ψ. Grids, parameters, boundaries
+/// and the pressure solver's factors are rebuilt from the scenario.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FluidState {
-    /// The node values of u, w, ρ, force_u, force_w, u*, w* (ghosts included), in that order.
-    pub fields: Vec<Vec<Real>>,
-    /// Kinematic pressure ψ.
-    pub psi: Vec<Real>,
-    /// Right-hand side of the last pressure solve.
-    pub rhs: Vec<Real>,
+    /// The arrays (node values with their ghosts), in the order of the fluid's names for them.
+    pub arrays: Vec<Vec<Real>>,
     /// Simulated time (s).
     pub time: Real,
     /// Steps taken.
@@ -389,42 +386,32 @@ pub struct FluidState {
 }
 
 impl FluidState {
-    /// The arrays of a 2D state, by name: `fields`, then ψ and the right-hand side.
-    pub const NAMES: [&'static str; 9] = [
-        "u", "w", "rho", "force_u", "force_w", "u_star", "w_star", "psi", "rhs",
-    ];
-
-    /// Moves `fields`, ψ and (if `targets` has room for it) the right-hand side into `targets`,
-    /// named `names`, after checking that every length matches; returns time and step.
+    /// Moves the arrays into `targets` (named `names`, in the same order), after checking that
+    /// there are as many and each has the target's length; returns time and step.
     pub(crate) fn put_into(
         self,
         names: &[&str],
-        mut targets: Vec<&mut Vec<Real>>,
+        targets: Vec<&mut Vec<Real>>,
     ) -> Result<(Real, u64), String> {
-        let mut arrays = self.fields;
-        arrays.push(self.psi);
-        if targets.len() > arrays.len() {
-            arrays.push(self.rhs);
-        }
-        if arrays.len() != targets.len() {
+        if self.arrays.len() != targets.len() {
             return Err(format!(
-                "{} fluid arrays, expected {}",
-                arrays.len(),
-                targets.len()
+                "{} fluid arrays, expected {} ({})",
+                self.arrays.len(),
+                targets.len(),
+                names.join(", ")
             ));
         }
-        for (k, (t, a)) in targets.iter().zip(&arrays).enumerate() {
+        for ((t, a), name) in targets.iter().zip(&self.arrays).zip(names) {
             if t.len() != a.len() {
                 return Err(format!(
-                    "fluid array `{}` holds {} values, the grid {}",
-                    names.get(k).copied().unwrap_or("?"),
+                    "fluid array `{name}` holds {} values, the grid {}",
                     a.len(),
                     t.len()
                 ));
             }
         }
-        for (t, a) in targets.iter_mut().zip(arrays) {
-            **t = a;
+        for (t, a) in targets.into_iter().zip(self.arrays) {
+            *t = a;
         }
         Ok((self.time, self.step))
     }
@@ -528,22 +515,26 @@ impl FluidWorld {
         })
     }
 
+    /// The names of [`FluidWorld::state`]'s arrays, in order.
+    const STATE: [&'static str; 9] = [
+        "u", "w", "rho", "force_u", "force_w", "u_star", "w_star", "psi", "rhs",
+    ];
+
     /// Everything a later step reads of this fluid ([`FluidState`]), for a checkpoint.
     pub fn state(&self) -> FluidState {
+        let fields = [
+            &self.u,
+            &self.w,
+            &self.rho,
+            &self.force_u,
+            &self.force_w,
+            &self.u_star,
+            &self.w_star,
+        ];
+        let mut arrays: Vec<Vec<Real>> = fields.iter().map(|f| f.data.clone()).collect();
+        arrays.extend([self.psi.clone(), self.rhs.clone()]);
         FluidState {
-            fields: [
-                &self.u,
-                &self.w,
-                &self.rho,
-                &self.force_u,
-                &self.force_w,
-                &self.u_star,
-                &self.w_star,
-            ]
-            .map(|f| f.data.clone())
-            .to_vec(),
-            psi: self.psi.clone(),
-            rhs: self.rhs.clone(),
+            arrays,
             time: self.time,
             step: self.step,
         }
@@ -560,12 +551,10 @@ impl FluidWorld {
             &mut self.force_w,
             &mut self.u_star,
             &mut self.w_star,
-        ]
-        .map(|f| &mut f.data);
-        let mut arrays: Vec<&mut Vec<Real>> = fields.into_iter().collect();
-        arrays.push(&mut self.psi);
-        arrays.push(&mut self.rhs);
-        (self.time, self.step) = st.put_into(&FluidState::NAMES, arrays)?;
+        ];
+        let mut targets: Vec<&mut Vec<Real>> = fields.into_iter().map(|f| &mut f.data).collect();
+        targets.extend([&mut self.psi, &mut self.rhs]);
+        (self.time, self.step) = st.put_into(&Self::STATE, targets)?;
         Ok(())
     }
 

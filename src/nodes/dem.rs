@@ -3,7 +3,7 @@
 
 use super::{silent, DemNodeOutcome, NoWatch, NodeError, PartnerWatch};
 use crate::cosim::checkpoint::CHECKPOINT_PART_BYTES;
-use crate::cosim::checkpoint::{Checkpoint, CheckpointError, CheckpointPart, Side};
+use crate::cosim::checkpoint::{self, Checkpoint, CheckpointError, CheckpointPart, Side};
 use crate::cosim::driver::{CoupledError, DemDone, DemPart, DemSide};
 use crate::cosim::dump3::Dump3Outcome;
 use crate::cosim::messages::{Finish, FinishReason, FluidSampleSet, GrainStates, CONTRACT_VERSION};
@@ -166,8 +166,9 @@ pub fn run_dem_node(
     workers: crate::work::SharedWorkers,
     progress: &mut dyn FnMut(Progress),
     stop: &dyn Fn() -> bool,
+    resume: Option<&Checkpoint>,
 ) -> Result<DemNodeOutcome, NodeError> {
-    run_dem_node_watched(s, config, workers, progress, stop, &mut NoWatch)
+    run_dem_node_watched(s, config, workers, progress, stop, &mut NoWatch, resume)
 }
 
 /// [`run_dem_node`], reporting what the fluid partner does to `watch`.
@@ -178,11 +179,12 @@ pub fn run_dem_node_watched(
     progress: &mut dyn FnMut(Progress),
     stop: &dyn Fn() -> bool,
     watch: &mut dyn PartnerWatch,
+    resume: Option<&Checkpoint>,
 ) -> Result<DemNodeOutcome, NodeError> {
     // The participant first: discovery runs in the transport's threads while the load settles.
     let mut link = DemLink::new(config.clone())?;
     let filling = Instant::now();
-    let (mut dem, from) = match resumed::<DemSide>(s, &config, workers.clone())? {
+    let (mut dem, from) = match resumed::<DemSide>(s, resume, workers.clone())? {
         Some(resumed) => resumed,
         None => {
             let mut dump = BargeDump::new(s)?;
@@ -224,10 +226,11 @@ pub fn run_dem_node3(
     progress: &mut dyn FnMut(Progress),
     stop: &dyn Fn() -> bool,
     watch: &mut dyn PartnerWatch,
+    resume: Option<&Checkpoint>,
 ) -> Result<DemNodeOutcome<Dump3Outcome>, NodeError> {
     let mut link = DemLink::new(config.clone())?;
     let filling = Instant::now();
-    let (mut dem, from) = match resumed::<DemSide3>(s, &config, workers.clone())? {
+    let (mut dem, from) = match resumed::<DemSide3>(s, resume, workers.clone())? {
         Some(resumed) => resumed,
         None => {
             let mut dump = BargeDump3::new(s)?;
@@ -260,13 +263,13 @@ pub fn run_dem_node3(
     }
 }
 
-/// The DEM side restored from the checkpoint of `config.resume`, and its step, if there is one.
+/// The DEM side restored from the checkpoint `resume`, and its step, if there is one.
 fn resumed<D: DemPart>(
     s: &Scenario,
-    config: &TransportConfig,
+    resume: Option<&Checkpoint>,
     workers: crate::work::SharedWorkers,
 ) -> Result<Option<(D, u64)>, NodeError> {
-    let Some(cp) = config.resume.as_deref() else {
+    let Some(cp) = resume else {
         return Ok(None);
     };
     cp.check(s, Side::Dem, D::DIMENSIONS)
@@ -366,12 +369,8 @@ fn lockstep<D: DemPart>(
                     end: s.run.end_time,
                 });
                 publish_clock(link, dem.time_of(k));
-                if every > 0 && k.is_multiple_of(every) {
-                    publish_checkpoint(&link.checkpoint, || {
-                        dem.save().map(|p| {
-                            Checkpoint::new(Side::Dem, D::DIMENSIONS, k, dem.time_of(k), s, p)
-                        })
-                    });
+                if checkpoint::due(every, k) {
+                    publish_checkpoint(&link.checkpoint, || dem.checkpoint(k, s));
                 }
                 super::kill_point(Role::Dem, k);
             }

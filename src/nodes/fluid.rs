@@ -2,7 +2,7 @@
 //! computed), stop on the final message and acknowledge it.
 
 use super::{silent, FluidNodeOutcome, NodeError};
-use crate::cosim::checkpoint::{Checkpoint, Side};
+use crate::cosim::checkpoint::{self, Checkpoint, Side};
 use crate::cosim::driver::{CoupledError, FluidPart};
 use crate::cosim::fluid_side::FluidSide;
 use crate::cosim::messages::{FinishReason, FluidSampleSet, GrainStates, Parted};
@@ -20,9 +20,10 @@ pub fn run_fluid_node(
     model: crate::cosim::fluid_side::FluidModel,
     observe: &mut dyn FnMut(&GrainStates, &FluidSide),
     stop: &dyn Fn() -> bool,
+    resume: Option<&Checkpoint>,
 ) -> Result<FluidNodeOutcome, NodeError> {
     let mut fluid = FluidSide::with_model(s, model).map_err(CoupledError::from)?;
-    serve(&mut fluid, s, config, observe, stop)
+    serve(&mut fluid, s, config, observe, stop, resume)
 }
 
 /// The 3D fluid node ([`FluidSide3`]): as [`run_fluid_node`] for a `dimensions = 3` scenario.
@@ -32,9 +33,10 @@ pub fn run_fluid_node3(
     model: crate::cosim::fluid_side::FluidModel,
     observe: &mut dyn FnMut(&GrainStates, &FluidSide3),
     stop: &dyn Fn() -> bool,
+    resume: Option<&Checkpoint>,
 ) -> Result<FluidNodeOutcome, NodeError> {
     let mut fluid = FluidSide3::with_model(s, model).map_err(CoupledError::from)?;
-    serve(&mut fluid, s, config, observe, stop)
+    serve(&mut fluid, s, config, observe, stop, resume)
 }
 
 /// Handshake and lockstep of a fluid side of either dimension.
@@ -44,9 +46,10 @@ fn serve<F: FluidPart>(
     config: TransportConfig,
     observe: &mut dyn FnMut(&GrainStates, &F),
     stop: &dyn Fn() -> bool,
+    resume: Option<&Checkpoint>,
 ) -> Result<FluidNodeOutcome, NodeError> {
     let dims = s.dimensions;
-    let from = match config.resume.as_deref() {
+    let from = match resume {
         Some(cp) => {
             cp.check(s, Side::Fluid, dims).map_err(CoupledError::from)?;
             fluid.restore(&cp.payload).map_err(CoupledError::from)?;
@@ -69,13 +72,8 @@ fn serve<F: FluidPart>(
     // recording can be resumed from.
     let every = config.checkpoint_every;
     let checkpoint = |fluid: &F, link: &FluidLink, k: u64| {
-        if every > 0 && k > 0 && k.is_multiple_of(every) {
-            let time = k as f64 * s.coupling.interval;
-            super::dem::publish_checkpoint(&link.checkpoint, || {
-                fluid
-                    .save()
-                    .map(|p| Checkpoint::new(Side::Fluid, dims, k, time, s, p))
-            });
+        if checkpoint::due(every, k) {
+            super::dem::publish_checkpoint(&link.checkpoint, || fluid.checkpoint(k, s));
         }
     };
     checkpoint(fluid, &link, from);

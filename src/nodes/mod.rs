@@ -36,16 +36,22 @@ pub use replay::{feed_fluid_node, FeedReport};
 /// sends itself SIGKILL once it reaches coupling step K — no clean-up, no flushed file, as when
 /// the machine kills it — at a point that does not depend on timing.
 pub(crate) fn kill_point(role: Role, step: u64) {
-    let name = match role {
-        Role::Dem => "DUMPSIM_KILL_DEM_AT_STEP",
-        Role::Fluid | Role::FluidDone => "DUMPSIM_KILL_FLUID_AT_STEP",
-        Role::Recorder => "DUMPSIM_KILL_RECORDER_AT_STEP",
+    const NAMES: [&str; 3] = [
+        "DUMPSIM_KILL_DEM_AT_STEP",
+        "DUMPSIM_KILL_FLUID_AT_STEP",
+        "DUMPSIM_KILL_RECORDER_AT_STEP",
+    ];
+    // Read once: this is asked at every coupling step.
+    static AT: std::sync::OnceLock<[Option<u64>; 3]> = std::sync::OnceLock::new();
+    let at =
+        AT.get_or_init(|| NAMES.map(|n| std::env::var(n).ok().and_then(|v| v.trim().parse().ok())));
+    let k = match role {
+        Role::Dem => 0,
+        Role::Fluid | Role::FluidDone => 1,
+        Role::Recorder => 2,
     };
-    let at = std::env::var(name)
-        .ok()
-        .and_then(|v| v.trim().parse::<u64>().ok());
-    if at.is_some_and(|k| step >= k) {
-        tracing::warn!("{name}: killing this node at step {step}");
+    if at[k].is_some_and(|at| step >= at) {
+        tracing::warn!("{}: killing this node at step {step}", NAMES[k]);
         // SAFETY: kill(2) on this process with a valid signal number has no memory effects.
         unsafe {
             libc::kill(libc::getpid(), libc::SIGKILL);

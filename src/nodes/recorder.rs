@@ -27,7 +27,7 @@ pub struct RecorderOptions {
     pub idle_timeout: Option<f64>,
     /// The run resumes from the checkpoint of this recording at this step and time: noted in the
     /// file (metadata `dumpsim_resumed`).
-    pub resumed_from: Option<(String, u64, f64)>,
+    pub resumed_from: Option<crate::record::ResumedFrom>,
 }
 
 /// Runs the recorder node: announces itself (so a DEM started with `wait_for_recorder` waits for
@@ -51,8 +51,8 @@ pub fn run_recorder_node(
         &opts.topics,
         config.parted(),
     )?;
-    if let Some((from, step, time)) = &opts.resumed_from {
-        rec.note_resumed(from, *step, *time)?;
+    if let Some(from) = &opts.resumed_from {
+        rec.note_resumed(from)?;
     }
     let mut link = crate::transport::RecorderLink::new(config.clone())?;
     let hello = Hello::of(Role::Recorder, s, 0);

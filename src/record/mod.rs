@@ -33,7 +33,7 @@ pub use crate::cosim::topics::{with_dependencies, Topic};
 use crate::cosim::wire::{WireError, WireMessage};
 
 pub use read::{ReadError, ReadItem, RecordingReader};
-pub use write::{Decimation, McapRecorder, RecordError, RecordingSummary};
+pub use write::{Decimation, McapRecorder, RecordError, RecordingSummary, ResumedFrom};
 
 /// A decoded message of a recording or of a live run.
 // The grain states are 18 vector headers (440 bytes) whose data is on the heap already; a box would

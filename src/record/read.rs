@@ -447,8 +447,8 @@ pub struct Resumable {
     pub checkpoints: crate::cosim::checkpoint::CheckpointSet,
     /// Set when the file was cut short (it is read up to its last complete record).
     pub truncated: Option<String>,
-    /// The metadata record `dumpsim_resumed`, when the recording is itself of a resumed run.
-    pub resumed_from: Option<BTreeMap<String, String>>,
+    /// Where the recorded run resumed from (metadata record `dumpsim_resumed`), if it did.
+    pub resumed_from: Option<super::ResumedFrom>,
 }
 
 /// Reads a recording for what resuming needs: the scenario and the checkpoints. A file whose
@@ -472,7 +472,7 @@ pub fn resumable(path: &std::path::Path) -> Result<Resumable, ReadError> {
                 out.scenario = Some(String::from_utf8_lossy(&data).into_owned());
             }
             ReadItem::Metadata { name, entries } if name == "dumpsim_resumed" => {
-                out.resumed_from = Some(entries);
+                out.resumed_from = super::ResumedFrom::from_metadata(&entries);
             }
             _ => {}
         }

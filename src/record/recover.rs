@@ -55,7 +55,7 @@ pub fn recover(input: &Path, output: &Path) -> Result<RecoverReport, RecoverErro
     let mut namespace: Option<String> = None;
     let mut dropped = vec![];
     // A resumed run's note of where it came from, carried over.
-    let mut resumed: Option<(String, u64, f64)> = None;
+    let mut resumed: Option<super::ResumedFrom> = None;
     let mut r = RecordingReader::open(input)?;
     while let Some(item) = r.next_item()? {
         match item {
@@ -72,17 +72,7 @@ pub fn recover(input: &Path, output: &Path) -> Result<RecoverReport, RecoverErro
             }
             ReadItem::Attachment { name, .. } => dropped.push(name),
             ReadItem::Metadata { name, entries } if name == "dumpsim_resumed" => {
-                resumed = Some((
-                    entries.get("recording").cloned().unwrap_or_default(),
-                    entries
-                        .get("step")
-                        .and_then(|v| v.parse().ok())
-                        .unwrap_or(0),
-                    entries
-                        .get("time")
-                        .and_then(|v| v.parse().ok())
-                        .unwrap_or(0.0),
-                ));
+                resumed = super::ResumedFrom::from_metadata(&entries);
             }
             ReadItem::Message { topic, message, .. } if namespace.is_none() => {
                 namespace = namespace_of(&topic, message.topic());
@@ -98,8 +88,8 @@ pub fn recover(input: &Path, output: &Path) -> Result<RecoverReport, RecoverErro
     let namespace = namespace.unwrap_or_else(|| "/dumpsim".to_string());
     // Pass 2: every message, in file order.
     let mut rec = McapRecorder::create(output, &scenario, &namespace, Decimation::default())?;
-    if let Some((from, step, time)) = &resumed {
-        rec.note_resumed(from, *step, *time)?;
+    if let Some(from) = &resumed {
+        rec.note_resumed(from)?;
     }
     let mut r = RecordingReader::open(input)?;
     while let Some(item) = r.next_item()? {

@@ -413,19 +413,15 @@ impl<W: Write + Seek> McapRecorder<W> {
         Ok(())
     }
 
-    /// Notes in the file (metadata record `dumpsim_resumed`) that this run resumed from the
-    /// checkpoint of coupling step `step` (simulated time `time`) of the recording `from`.
-    pub fn note_resumed(&mut self, from: &str, step: u64, time: f64) -> Result<(), RecordError> {
-        // The recording starts at `step`: the steps before it are not missing.
+    /// Notes in the file (metadata record `dumpsim_resumed`) where this run resumed from.
+    pub fn note_resumed(&mut self, from: &ResumedFrom) -> Result<(), RecordError> {
+        // The recording starts at the checkpoint's step: the steps before it are not missing.
         for kind in [Topic::GrainStates, Topic::FluidSamples] {
             if let Some(st) = self.topics.get_mut(&kind) {
-                st.last_seen = step.checked_sub(1);
+                st.last_seen = from.step.checked_sub(1);
             }
         }
-        let mut meta = BTreeMap::new();
-        meta.insert("recording".to_string(), from.to_string());
-        meta.insert("step".to_string(), step.to_string());
-        meta.insert("time".to_string(), format!("{time}"));
+        let meta = from.metadata();
         let label = &self.label;
         match self.writer.as_mut() {
             Some(w) => w
@@ -538,5 +534,37 @@ fn write_error(label: &str, e: mcap::McapError) -> RecordError {
     RecordError::Write {
         path: label.to_string(),
         message,
+    }
+}
+
+/// Where a resumed run went on from: the checkpoint of coupling step `step` (simulated time `time`,
+/// s) of the recording `recording`; in a recording, the metadata record `dumpsim_resumed`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ResumedFrom {
+    /// The recording resumed from, as the user named it.
+    pub recording: String,
+    /// The checkpoint's coupling step.
+    pub step: u64,
+    /// Its simulated time (s).
+    pub time: f64,
+}
+
+impl ResumedFrom {
+    /// The metadata record's entries.
+    pub fn metadata(&self) -> BTreeMap<String, String> {
+        BTreeMap::from([
+            ("recording".to_string(), self.recording.clone()),
+            ("step".to_string(), self.step.to_string()),
+            ("time".to_string(), format!("{}", self.time)),
+        ])
+    }
+
+    /// From the metadata record's entries; `None` if one is missing or does not read.
+    pub fn from_metadata(m: &BTreeMap<String, String>) -> Option<Self> {
+        Some(Self {
+            recording: m.get("recording")?.clone(),
+            step: m.get("step")?.parse().ok()?,
+            time: m.get("time")?.parse().ok()?,
+        })
     }
 }

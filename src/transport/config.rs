@@ -41,8 +41,6 @@ pub struct TransportConfig {
     /// Each node publishes a checkpoint of its side on `<ns>/checkpoint` every this many coupling
     /// steps (0: never; [`crate::cosim::checkpoint`]).
     pub checkpoint_every: u64,
-    /// The node's side starts from this checkpoint instead of from the scenario (a resumed run).
-    pub resume: Option<Box<crate::cosim::checkpoint::Checkpoint>>,
 }
 
 impl TransportConfig {
@@ -100,7 +98,6 @@ impl TransportConfig {
             field_every: 20,
             wait_for_recorder: false,
             checkpoint_every: 0,
-            resume: None,
             security: super::Security::resolve(None, None)?,
         })
     }

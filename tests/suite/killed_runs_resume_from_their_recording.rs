@@ -80,10 +80,8 @@ fn a_run_whose_dem_fluid_or_recorder_is_killed_resumes_to_the_uninterrupted_dige
         let from = r
             .resumed_from
             .expect("the resumed recording names its origin");
-        assert!(
-            from["recording"].ends_with(&format!("r_{v}.mcap")),
-            "{from:?}"
-        );
+        assert!(from.recording.ends_with(&format!("r_{v}.mcap")), "{from:?}");
+        assert!(matches!(from.step, 20 | 40), "{from:?}");
         // The resumed recording holds the checkpoints it passed, whole, so it resumes in turn.
         assert!(r.checkpoints.complete_steps().contains(&60), "{v}");
     }

@@ -103,9 +103,7 @@ fn every_type() -> Vec<Recorded> {
         Recorded::Checkpoint(
             dumpsim::cosim::checkpoint::Checkpoint::new(
                 dumpsim::cosim::checkpoint::Side::Fluid,
-                2,
                 20,
-                0.1,
                 &Scenario::default(),
                 vec![1, 2, 3, 250],
             )

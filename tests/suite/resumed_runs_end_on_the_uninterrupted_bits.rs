@@ -2,12 +2,12 @@
 //! never stopped — the final grain and fluid digests, the step count, the cloud's whole time series
 //! and the deposit — in 2D (serial and parallel exchange) and 3D, and the checkpoints the resumed
 //! run writes after its start are byte for byte those of the uninterrupted run. A checkpoint of
-//! another scenario, of the other dimension, or with damaged bytes is refused with the reason.
+//! another scenario, of the other side or dimension, a pair of two steps, or damaged bytes are
+//! refused with the reason.
 
 use dumpsim::cosim::checkpoint::{Checkpoint, CheckpointError};
 use dumpsim::cosim::driver::{resume_coupled, run_coupled_on, CoupledError, NoClock, Observer};
 use dumpsim::cosim::dump3::{resume_dump3, run_dump3, Dump3Error};
-use dumpsim::cosim::side3::{DemSide3, FluidSide3};
 use dumpsim::scenario::{Exchange, Scenario};
 
 /// Keeps every checkpoint pair it is handed, every `every` steps.
@@ -28,16 +28,7 @@ impl Keep {
     }
 }
 
-impl Observer for Keep {
-    fn checkpoint_every(&self) -> u64 {
-        self.every
-    }
-    fn checkpoint(&mut self, d: &Checkpoint, f: &Checkpoint) {
-        self.pairs.push((d.clone(), f.clone()));
-    }
-}
-
-impl Observer<DemSide3, FluidSide3> for Keep {
+impl<D, F> Observer<D, F> for Keep {
     fn checkpoint_every(&self) -> u64 {
         self.every
     }
@@ -102,43 +93,37 @@ fn checkpoints_of_another_scenario_dimension_or_with_damaged_bytes_are_refused()
     short.run.end_time = 0.1;
     run_coupled_on(&short, &mut kept, &mut NoClock, workers()).unwrap();
     let (d, f) = kept.step(20).clone();
-    let refused = |r: Result<_, CoupledError>| match r {
+    let refused = |s: &Scenario, d: &Checkpoint, f: &Checkpoint| match resume_coupled(
+        s,
+        d,
+        f,
+        &mut Keep::new(0),
+        &mut NoClock,
+        workers(),
+    ) {
         Err(CoupledError::Checkpoint(e)) => e,
         Err(e) => panic!("another error: {e}"),
         Ok(_) => panic!("resumed"),
     };
     // Another end time is another scenario (its digest differs).
-    let e = refused(resume_coupled(
-        &s,
-        &d,
-        &f,
-        &mut Keep::new(0),
-        &mut NoClock,
-        workers(),
-    ));
+    let e = refused(&s, &d, &f);
     assert!(matches!(e, CheckpointError::Scenario { .. }), "{e}");
     assert!(e.to_string().contains("scenario"), "{e}");
     // The fluid's checkpoint where the DEM's belongs.
-    let e = refused(resume_coupled(
-        &short,
-        &f,
-        &f,
-        &mut Keep::new(0),
-        &mut NoClock,
-        workers(),
-    ));
+    let e = refused(&short, &f, &f);
     assert!(matches!(e, CheckpointError::Kind { .. }), "{e}");
+    // The two sides of two different steps.
+    let mut later = f.clone();
+    later.step += 20;
+    let e = refused(&short, &d, &later);
+    assert!(
+        matches!(e, CheckpointError::Steps { dem: 20, fluid: 40 }),
+        "{e}"
+    );
     // A payload cut short.
     let mut cut = d.clone();
     cut.payload.truncate(cut.payload.len() / 2);
-    let e = refused(resume_coupled(
-        &short,
-        &cut,
-        &f,
-        &mut Keep::new(0),
-        &mut NoClock,
-        workers(),
-    ));
+    let e = refused(&short, &cut, &f);
     assert!(matches!(e, CheckpointError::Payload { .. }), "{e}");
     // A 2D checkpoint offered to a 3D run of the same scenario.
     let mut s3 = short.clone();

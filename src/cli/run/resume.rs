@@ -33,6 +33,20 @@ impl Resume {
     }
 }
 
+impl Resume {
+    /// Before a resumed run in one process: says where it goes on from, drops the snapshots due
+    /// before the checkpoint and notes the origin in the new recording.
+    pub fn begin_in_process(
+        &self,
+        snaps: &mut crate::cli::run::Snapshots,
+        recorder: &mut crate::cli::record::InProcessRecorder,
+    ) {
+        self.announce();
+        snaps.skip_before(self.dem.time);
+        recorder.note_resumed(&self.path, self.dem.step, self.dem.time);
+    }
+}
+
 /// Reads `rec` and picks its last complete checkpoint pair (at or before `at`), with the scenario
 /// (`scenario`, or the recording's, either with the overrides `o`), refusing with the reason a
 /// recording without one, or whose checkpoint this build cannot resume to the same bits.
@@ -105,8 +119,8 @@ pub fn prepare(
     Ok(Resume {
         path: rec.to_path_buf(),
         scenario,
-        dem,
-        fluid,
+        dem: dem.clone(),
+        fluid: fluid.clone(),
     })
 }
 

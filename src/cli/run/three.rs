@@ -74,9 +74,7 @@ pub fn run(
     let workers = dumpsim::threads::workers(args.threads)?;
     let result = match resume {
         Some(r) => {
-            r.announce();
-            obs.snaps.skip_before(r.dem.time);
-            recorder.note_resumed(&r.path, r.dem.step, r.dem.time);
+            r.begin_in_process(&mut obs.snaps, &mut recorder);
             dumpsim::cosim::dump3::resume_dump3(
                 scenario,
                 &r.dem,

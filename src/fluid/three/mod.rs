@@ -273,26 +273,21 @@ impl Fluid3 {
         })
     }
 
-    /// Everything a later step reads of this fluid, for a checkpoint: u, v, w, ρ, the applied
-    /// accelerations (node values, ghosts included), ψ of the last projection, time and step, as a
-    /// [`crate::fluid::FluidState`] (its `rhs` empty). Grid, walls, parameters and the solver's
-    /// factors are rebuilt from the scenario.
+    /// The names of [`Fluid3::state`]'s arrays, in order.
+    const STATE: [&'static str; 8] = ["u", "v", "w", "rho", "accel_u", "accel_v", "accel_w", "psi"];
+
+    /// Everything a later step reads of this fluid, for a checkpoint
+    /// ([`crate::fluid::FluidState`]).
     pub fn state(&self) -> crate::fluid::FluidState {
-        let f = &self;
-        crate::fluid::FluidState {
-            fields: [
-                &f.vel[0],
-                &f.vel[1],
-                &f.vel[2],
-                &f.rho,
-                &f.accel[0],
-                &f.accel[1],
-                &f.accel[2],
-            ]
+        let [u, v, w] = &self.vel;
+        let [au, av, aw] = &self.accel;
+        let mut arrays: Vec<Vec<Real>> = [u, v, w, &self.rho, au, av, aw]
+            .iter()
             .map(|f| f.data.clone())
-            .to_vec(),
-            psi: self.psi.clone(),
-            rhs: Vec::new(),
+            .collect();
+        arrays.push(self.psi.clone());
+        crate::fluid::FluidState {
+            arrays,
             time: self.time,
             step: self.step,
         }
@@ -300,15 +295,14 @@ impl Fluid3 {
 
     /// Puts back a [`Fluid3::state`] of a fluid built the same way; refuses one of other sizes.
     pub fn restore(&mut self, st: crate::fluid::FluidState) -> Result<(), String> {
-        const NAMES: [&str; 8] = ["u", "v", "w", "rho", "accel_u", "accel_v", "accel_w", "psi"];
         let [u, v, w] = &mut self.vel;
         let [au, av, aw] = &mut self.accel;
-        let mut arrays: Vec<&mut Vec<Real>> = [u, v, w, &mut self.rho, au, av, aw]
-            .map(|f| &mut f.data)
+        let mut targets: Vec<&mut Vec<Real>> = [u, v, w, &mut self.rho, au, av, aw]
             .into_iter()
+            .map(|f| &mut f.data)
             .collect();
-        arrays.push(&mut self.psi);
-        (self.time, self.step) = st.put_into(&NAMES, arrays)?;
+        targets.push(&mut self.psi);
+        (self.time, self.step) = st.put_into(&Self::STATE, targets)?;
         Ok(())
     }
 

@@ -557,7 +557,7 @@ mod tests {
     }
 
     #[test]
-    fn checkpoints_of_another_scenario_side_or_physics_are_refused() {
+    fn checkpoints_of_another_scenario_side_physics_contract_or_format_are_refused() {
         let s = Scenario::default();
         let c = sample(vec![], Side::Dem, 1);
         assert_eq!(c.check(&s, Side::Dem, 2), Ok(()));
@@ -580,6 +580,18 @@ mod tests {
         assert!(matches!(
             p.check(&s, Side::Dem, 2),
             Err(CheckpointError::Physics { .. })
+        ));
+        let mut v = c.clone();
+        v.version -= 1;
+        assert!(matches!(
+            v.check(&s, Side::Dem, 2),
+            Err(CheckpointError::Contract { .. })
+        ));
+        let mut f = c.clone();
+        f.format += 1;
+        assert!(matches!(
+            f.check(&s, Side::Dem, 2),
+            Err(CheckpointError::Format { .. })
         ));
         let garbage: Result<Vec<Real>, _> = decode(Side::Dem, &[0xff; 16]);
         assert!(matches!(garbage, Err(CheckpointError::Payload { .. })));

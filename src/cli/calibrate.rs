@@ -17,6 +17,56 @@ use std::path::PathBuf;
 pub enum CalibrateWhat {
     /// Angle of repose of a heap formed under water through a narrow opening, for each μ_r.
     Repose(ReposeArgs),
+    /// Threshold of motion: the critical Shields number of a bed of spheres under a turbulent
+    /// channel flow of known bed shear stress (docs/model.md §7).
+    Shields(ShieldsArgs),
+}
+
+/// Options of `dumpsim calibrate shields`.
+#[derive(Debug, Args)]
+pub struct ShieldsArgs {
+    /// Scenario whose grains, contact law and water are used; default the embedded one.
+    #[arg(long)]
+    scenario: Option<PathBuf>,
+    /// Shields numbers of the levels, ascending, comma-separated.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "0.02,0.03,0.04,0.05,0.06,0.08,0.1,0.12"
+    )]
+    levels: Vec<f64>,
+    /// How long each level is held (s); the flux is averaged over its second half. A fresh bed's
+    /// loose grains move at first and then lock into pockets: shorter holds give lower thresholds
+    /// (docs/model.md §7).
+    #[arg(long, default_value_t = 4.0)]
+    hold: f64,
+    /// Side of the square bed patch (m), periodic along the flow, walled across it.
+    #[arg(long, default_value_t = 0.03)]
+    patch: f64,
+    /// Bed thickness in grain diameters.
+    #[arg(long, default_value_t = 4.0)]
+    layers: f64,
+    /// Clear water above the bed (m).
+    #[arg(long, default_value_t = 0.04)]
+    depth: f64,
+    /// Beds (grain seeds) to run, from the scenario's seed on.
+    #[arg(long, default_value_t = 1)]
+    seeds: u64,
+    /// The spheres' rolling friction μ_r instead of the scenario's (contact.rolling_friction_3d).
+    #[arg(long)]
+    rolling_friction: Option<f64>,
+    /// Beds run at once (each on one thread).
+    #[arg(long, default_value_t = 2)]
+    jobs: usize,
+    /// Write the runs as JSON to this file.
+    #[arg(long)]
+    json: Option<PathBuf>,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+    /// 3 only: the check needs a bed periodic along the flow, which the 2D DEM does not have.
+    #[arg(long, default_value_t = 3)]
+    dimensions: u8,
 }
 
 /// Options of `dumpsim calibrate repose`.
@@ -77,7 +127,10 @@ fn draw_heap(dir: &std::path::Path, mu_r: f64, s: &dumpsim::scenario::Scenario, 
 }
 
 pub fn calibrate(what: CalibrateWhat) -> anyhow::Result<()> {
-    let CalibrateWhat::Repose(args) = what;
+    let args = match what {
+        CalibrateWhat::Repose(args) => args,
+        CalibrateWhat::Shields(args) => return shields(&args),
+    };
     let base = load_scenario(args.scenario.as_ref(), &Default::default())?;
     anyhow::ensure!(
         !args.rolling_friction.is_empty(),
@@ -267,4 +320,116 @@ fn write_json(path: Option<&PathBuf>, json: &[serde_json::Value]) -> anyhow::Res
         println!("runs written to {}", p.display());
     }
     Ok(())
+}
+
+/// `calibrate shields`: the bed's response at each Shields number, and θ_c by the reference
+/// transport, against Soulsby & Whitehouse.
+fn shields(args: &ShieldsArgs) -> anyhow::Result<()> {
+    use dumpsim::scenario::shields::{
+        run_level, settle_bed, summarize, wong_parker, ShieldsSetup, REFERENCE_TRANSPORT,
+    };
+    anyhow::ensure!(
+        args.dimensions == 3,
+        "calibrate shields runs in 3D only (--dimensions 3): it needs a bed periodic along the flow, and the 2D DEM has no periodic axis"
+    );
+    anyhow::ensure!(args.seeds >= 1, "--seeds must be at least 1");
+    let base = load_scenario(args.scenario.as_ref(), &Default::default())?;
+    let setup = ShieldsSetup {
+        patch: args.patch,
+        layers: args.layers,
+        depth: args.depth,
+        levels: args.levels.clone(),
+        hold: args.hold,
+        rolling_friction: args.rolling_friction,
+        ..ShieldsSetup::default()
+    };
+    let seeds: Vec<u64> = (0..args.seeds).map(|k| base.grains.seed + k).collect();
+    let pb = bar(args.quiet);
+    pb.set_length(seeds.len() as u64);
+    pb.set_position(0);
+    pb.set_prefix("beds");
+    let beds = parallel(&seeds, args.jobs, &pb, |&seed| {
+        settle_bed(&base, &setup, seed, dumpsim::work::serial(), &mut |_| {})
+    })?;
+    let beds = seeds
+        .iter()
+        .zip(beds)
+        .map(|(seed, b)| b.map_err(|e| anyhow::anyhow!("bed of seed {seed}: {e}")))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    // Every level of every bed is a run of its own, from a fresh copy of the settled bed.
+    let runs: Vec<(usize, f64)> = (0..beds.len())
+        .flat_map(|b| setup.levels.iter().map(move |&t| (b, t)))
+        .collect();
+    pb.set_length(runs.len() as u64);
+    pb.set_position(0);
+    pb.set_prefix("levels");
+    let results = parallel(&runs, args.jobs, &pb, |&(b, theta)| {
+        run_level(
+            &beds[b],
+            &setup,
+            theta,
+            dumpsim::work::serial(),
+            &mut |_| {},
+        )
+    })?;
+    pb.finish_and_clear();
+    let mut per_bed: Vec<Vec<_>> = beds.iter().map(|_| vec![]).collect();
+    for (&(b, theta), r) in runs.iter().zip(results) {
+        let level =
+            r.map_err(|e| anyhow::anyhow!("bed of seed {}, theta {theta}: {e}", seeds[b]))?;
+        per_bed[b].push(level);
+    }
+    println!(
+        "dumpsim calibrate shields — a bed of {} diameters on a {:.0} mm patch (periodic along the flow), {:.0} mm of water to a free-slip lid, mixing-length flow; each level held {} s on a fresh copy of the settled bed",
+        setup.layers,
+        setup.patch * 1e3,
+        setup.depth * 1e3,
+        setup.hold
+    );
+    let mut json = vec![];
+    let mut found = vec![];
+    for ((seed, bed), levels) in seeds.iter().zip(&beds).zip(per_bed) {
+        let run = summarize(bed, levels);
+        println!(
+            "seed {seed}: {} spheres of d = {:.2} mm, packing {:.3}, bed top {:.1} mm; D* = {:.1}, Soulsby & Whitehouse theta_c = {:.4}",
+            run.grains,
+            run.diameter * 1e3,
+            run.packing,
+            run.bed_top * 1e3,
+            run.d_star,
+            run.soulsby_whitehouse
+        );
+        println!(
+            "{:>7} | {:>8} | {:>8} | {:>10} | {:>10} | {:>10} | {:>7} | {:>8}",
+            "theta", "tau_b Pa", "u* cm/s", "q*", "W*", "Wong-Parker", "moving", "u(1d)/u*"
+        );
+        for l in &run.levels {
+            println!(
+                "{:>7.3} | {:>8.3} | {:>8.2} | {:>10.3e} | {:>10.3e} | {:>10.3e} | {:>6.1}% | {:>8.2}",
+                l.theta,
+                l.tau_b,
+                l.u_star * 1e2,
+                l.q_star,
+                l.w_star,
+                wong_parker(l.theta),
+                l.moving * 1e2,
+                l.u_at_one_d
+            );
+        }
+        match run.theta_c {
+            Some(t) => {
+                println!("theta_c (W* = {REFERENCE_TRANSPORT}): {t:.4}");
+                found.push(t);
+            }
+            None => println!(
+                "theta_c: W* does not cross {REFERENCE_TRANSPORT} between the levels; widen --levels"
+            ),
+        }
+        json.push(serde_json::json!({ "seed": seed, "run": run }));
+    }
+    if found.len() > 1 {
+        let (m, sd) = mean_sd(&found);
+        println!("theta_c over {} beds: {m:.4} ± {sd:.4}", found.len());
+    }
+    write_json(args.json.as_ref(), &json)
 }

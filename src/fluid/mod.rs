@@ -23,6 +23,7 @@
 //! Time step ([`FluidWorld::stable_dt`]): Δt ≤ CFL · min(Δx/|u|max, Δz/|w|max) and the explicit
 //! viscous limit Δt ≤ 1/(2ν(1/Δx² + 1/Δz²)) (with a safety factor 0.8).
 
+pub mod column;
 pub mod direct;
 pub mod grid;
 pub mod pressure;

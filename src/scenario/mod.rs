@@ -13,6 +13,7 @@ pub mod repose;
 pub mod repose3;
 pub mod resources;
 mod sections;
+pub mod shields;
 mod validate;
 
 pub use modes::{Choice, CouplingMode, Exchange, FluidModel};

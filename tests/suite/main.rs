@@ -5,6 +5,7 @@
 
 mod common;
 
+mod bed_moves_at_the_threshold_of_sand_without_rolling_resistance;
 mod broad_phase_finds_every_contact;
 mod cavity_matches_ghia_benchmark;
 mod cli_runs_the_main_job;

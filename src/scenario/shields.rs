@@ -455,22 +455,6 @@ pub fn summarize(bed: &ShieldsBed, levels: Vec<(ShieldsLevel, u64)>) -> ShieldsR
     }
 }
 
-/// The whole test in one thread of calls: the bed, then each level from a fresh copy of it.
-pub fn run_shields(
-    s: &Scenario,
-    setup: &ShieldsSetup,
-    seed: u64,
-    workers: SharedWorkers,
-) -> Result<ShieldsRun, ShieldsError> {
-    let bed = settle_bed(s, setup, seed, workers.clone(), &mut |_| {})?;
-    let levels = setup
-        .levels
-        .iter()
-        .map(|&t| run_level(&bed, setup, t, workers.clone(), &mut |_| {}))
-        .collect::<Result<Vec<_>, _>>()?;
-    Ok(summarize(&bed, levels))
-}
-
 /// The bed's packing (the mean solid fraction between one diameter above the floor and half the
 /// height of its densest part) and its top (the lowest height above that where the fraction falls
 /// below half the packing), from the solid fraction of cells of `dz` and the mean diameter `d`.

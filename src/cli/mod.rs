@@ -71,7 +71,7 @@ enum Command {
         #[command(subcommand)]
         case: fluid::FluidCase,
     },
-    /// Calibrations of model parameters on independent data (the rolling friction on the angle of repose).
+    /// Calibrations and checks on independent data (the angle of repose, the threshold of motion).
     Calibrate {
         #[command(subcommand)]
         what: calibrate::CalibrateWhat,

@@ -349,7 +349,7 @@ fn shields(args: &ShieldsArgs) -> anyhow::Result<()> {
     pb.set_position(0);
     pb.set_prefix("beds");
     let beds = parallel(&seeds, args.jobs, &pb, |&seed| {
-        settle_bed(&base, &setup, seed, dumpsim::work::serial(), &mut |_| {})
+        settle_bed(&base, &setup, seed, dumpsim::work::serial())
     })?;
     let beds = seeds
         .iter()
@@ -364,13 +364,7 @@ fn shields(args: &ShieldsArgs) -> anyhow::Result<()> {
     pb.set_position(0);
     pb.set_prefix("levels");
     let results = parallel(&runs, args.jobs, &pb, |&(b, theta)| {
-        run_level(
-            &beds[b],
-            &setup,
-            theta,
-            dumpsim::work::serial(),
-            &mut |_| {},
-        )
+        run_level(&beds[b], &setup, theta, dumpsim::work::serial())
     })?;
     pb.finish_and_clear();
     let mut per_bed: Vec<Vec<_>> = beds.iter().map(|_| vec![]).collect();

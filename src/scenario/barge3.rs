@@ -237,7 +237,7 @@ impl BargeDump3 {
         let world = &mut self.world;
         super::barge::settle(&self.scenario.fill, progress, || {
             world.steps(every).map_err(fill_err)?;
-            Ok((world.time(), max_speed(world)))
+            Ok((world.time(), world.grains.max_speed()))
         })?;
         let g = &self.world.grains;
         let bottom = self.bottom();
@@ -247,7 +247,7 @@ impl BargeDump3 {
             - bottom;
         let report = FillReport {
             settle_time: self.world.time(),
-            max_speed: max_speed(&self.world),
+            max_speed: self.world.grains.max_speed(),
             max_overlap: self.world.max_overlap(),
             load_height,
         };
@@ -335,16 +335,6 @@ pub fn move_opening(world: &mut SphereWorld, s: &Scenario) -> bool {
         }
     }
     true
-}
-
-/// The largest sphere speed (m/s).
-fn max_speed(world: &SphereWorld) -> Real {
-    world
-        .grains
-        .velocity
-        .iter()
-        .map(|v| v.norm())
-        .fold(0.0, Real::max)
 }
 
 /// The cloud of `world`'s spheres, as in 2D.

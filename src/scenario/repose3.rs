@@ -119,12 +119,7 @@ pub fn run_repose3(
     let mut rested = false;
     while world.time() < setup.max_time {
         world.steps(every)?;
-        let fastest = world
-            .grains
-            .velocity
-            .iter()
-            .map(|v| v.norm())
-            .fold(0.0, Real::max);
+        let fastest = world.grains.max_speed();
         if watch.rested(world.time(), fastest) {
             rested = true;
             break;

@@ -200,13 +200,12 @@ pub struct ShieldsBed {
 }
 
 /// Rains and settles the bed of `s`'s grains (grain seed `seed`) for the test `setup`, on
-/// `workers`; `progress(time)` after each interval.
+/// `workers`.
 pub fn settle_bed(
     s: &Scenario,
     setup: &ShieldsSetup,
     seed: u64,
     workers: SharedWorkers,
-    progress: &mut dyn FnMut(Real),
 ) -> Result<ShieldsBed, ShieldsError> {
     check(setup)?;
     let Medium::Water(mut water) = s.medium() else {
@@ -277,13 +276,7 @@ pub fn settle_bed(
     let mut watch = super::repose::RestWatch::new(s.run.rest_speed, s.run.rest_duration);
     while world.time() < setup.settle {
         world.steps(per_interval)?;
-        let fastest = world
-            .grains
-            .velocity
-            .iter()
-            .map(|v| v.norm())
-            .fold(0.0, Real::max);
-        progress(world.time());
+        let fastest = world.grains.max_speed();
         if watch.rested(world.time(), fastest) {
             break;
         }
@@ -327,13 +320,12 @@ fn placed(w: &SphereWorld) -> Vec<(Real, Real)> {
 }
 
 /// Holds a fresh copy of `bed` at Shields number `theta` for `setup.hold`: the level's response
-/// and the spheres' digest at its end. `progress(time)` after each interval.
+/// and the spheres' digest at its end.
 pub fn run_level(
     bed: &ShieldsBed,
     setup: &ShieldsSetup,
     theta: Real,
     workers: SharedWorkers,
-    progress: &mut dyn FnMut(Real),
 ) -> Result<(ShieldsLevel, u64), ShieldsError> {
     check(setup)?;
     let mut world = bed.world.clone();
@@ -391,7 +383,6 @@ pub fn run_level(
         };
         world.set_fluid(Some(samples))?;
         world.steps(bed.per_interval)?;
-        progress(world.time());
         if 2 * k >= steps {
             let q: Real = (0..world.grains.len())
                 .map(|i| volume[i] * world.grains.velocity[i].y)

@@ -24,9 +24,9 @@ fn levels(mu_r: f64, levels: &[f64]) -> Vec<ShieldsLevel> {
         ..ShieldsSetup::default()
     };
     let serial = dumpsim::work::serial;
-    let bed = settle_bed(&s, &setup, 1, serial(), &mut |_| {}).expect("the bed settles");
+    let bed = settle_bed(&s, &setup, 1, serial()).expect("the bed settles");
     let run = |t: f64| {
-        let (l, _) = run_level(&bed, &setup, t, serial(), &mut |_| {}).expect("the level runs");
+        let (l, _) = run_level(&bed, &setup, t, serial()).expect("the level runs");
         println!(
             "mu_r = {mu_r}, theta {t}: q* {:.3e}, W* {:.3e}, moving {:.2} %, u(1d)/u* {:.2}",
             l.q_star,

@@ -163,6 +163,11 @@ impl SphereSet {
             .sum()
     }
 
+    /// Largest centre speed (m/s), as [`crate::dem::grain_set::GrainSet::max_speed`] in 2D.
+    pub fn max_speed(&self) -> Real {
+        self.velocity.iter().map(|v| v.norm()).fold(0.0, Real::max)
+    }
+
     /// Total kinetic energy, translational and rotational (J).
     pub fn kinetic_energy(&self) -> Real {
         (0..self.len())

@@ -1,7 +1,8 @@
 //! Contract: the DEM cuts its work into chunks of grains fixed by the problem, never
 //! by the thread count, so a run gives the same bits on one thread, on two and on more than the
 //! machine has: the DEM of a bed of several chunks (with and without rolling resistance, and with
-//! the count changed mid-run), the 3D bed of spheres, and a coupled dump run on the pool.
+//! the count changed mid-run), the 3D bed of spheres, a coupled dump run on the pool, and the 3D
+//! fluid, whose momentum stage and pressure solve cut their jobs by planes of the grid.
 
 use dumpsim::cosim::driver::{run_coupled_on, NoClock, Quiet};
 use dumpsim::coupling::FluidInput;
@@ -111,5 +112,32 @@ fn sphere_bed_gives_the_same_bits_on_one_two_and_three_threads() {
     let serial = run(None);
     for t in [1, 2, 3] {
         assert_eq!(run(Some(t)), serial, "{t} threads");
+    }
+}
+
+fn cube_digest(threads: Option<usize>, periodic: bool) -> u64 {
+    // Walls, or periodic in y; 48 x 24 x 40 cells: two to four jobs in each stage.
+    let mut f = dumpsim::fluid::three::setups::cavity3(400.0, [48, 24, 40], periodic).unwrap();
+    if let Some(t) = threads {
+        f.set_workers(dumpsim::threads::workers(Some(t)).unwrap());
+    }
+    for _ in 0..30 {
+        f.step(0.01).unwrap();
+    }
+    assert!(f.kinetic_energy() > 0.0, "the lid drives a flow");
+    f.digest()
+}
+
+#[test]
+fn fluid_in_3d_gives_the_same_bits_on_one_two_and_three_threads() {
+    for periodic in [false, true] {
+        let serial = cube_digest(None, periodic);
+        for t in [1, 2, 3] {
+            assert_eq!(
+                cube_digest(Some(t), periodic),
+                serial,
+                "{t} threads, periodic {periodic}"
+            );
+        }
     }
 }

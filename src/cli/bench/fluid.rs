@@ -235,11 +235,12 @@ pub(super) fn bench_tank(
 
 /// Times `steps` steps of the 3D cavity at Re = 1000 (N³ cells, the lid along x, lid CFL 0.5), the
 /// figure set against OpenFOAM's icoFoam on the same cube (`bench/openfoam_cavity3d.sh`).
-pub(super) fn bench_fluid3(cells: usize, steps: u64) -> anyhow::Result<()> {
+pub(super) fn bench_fluid3(cells: usize, steps: u64, threads: usize) -> anyhow::Result<()> {
     use dumpsim::fluid::three::setups::cavity3;
     anyhow::ensure!(steps >= 1, "--steps must be at least 1");
     anyhow::ensure!(cells >= 4, "--cells must be at least 4 for --dimensions 3");
     let mut f = cavity3(1000.0, [cells; 3], false)?;
+    f.set_workers(dumpsim::threads::workers(Some(threads))?);
     let dt = 0.5 * f.grid.size[0];
     let viscous = f.stable_dt();
     anyhow::ensure!(
@@ -255,10 +256,11 @@ pub(super) fn bench_fluid3(cells: usize, steps: u64) -> anyhow::Result<()> {
     }
     let secs = t.elapsed().as_secs_f64();
     let n = (cells * cells * cells) as f64;
-    println!("dumpsim bench fluid --dimensions 3: cube cavity Re = 1000, {cells}^3 cells, lid CFL 0.5, {steps} steps, direct pressure solve, one thread");
+    println!("dumpsim bench fluid --dimensions 3: cube cavity Re = 1000, {cells}^3 cells, lid CFL 0.5, {steps} steps, direct pressure solve, {threads} thread(s)");
     println!(
-        "  {steps} steps in {secs:.3} s = {:.3} M cell-steps/s; after each projection max |div u| <= {worst_div:.2e} 1/s, relative residual <= {worst_res:.1e}",
-        n * steps as f64 / secs / 1e6
+        "  {steps} steps in {secs:.3} s = {:.3} M cell-steps/s; after each projection max |div u| <= {worst_div:.2e} 1/s, relative residual <= {worst_res:.1e}; state digest {:016x}",
+        n * steps as f64 / secs / 1e6,
+        f.digest()
     );
     if let Some(b) = peak_rss_bytes() {
         println!(

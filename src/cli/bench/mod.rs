@@ -115,6 +115,9 @@ pub enum BenchWhich {
         /// 2 (the square cavity) or 3 (the cube, N³ cells; `--tank` then does not apply).
         #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u8).range(2..=3))]
         dimensions: u8,
+        /// Worker threads of the 3D cube (the 2D cavity runs on one); the bits do not depend on it.
+        #[arg(long, default_value_t = 1)]
+        threads: usize,
     },
 }
 
@@ -235,11 +238,13 @@ pub fn bench(which: BenchWhich) -> anyhow::Result<()> {
             at,
             intervals,
             dimensions,
+            threads,
         } => {
             if dimensions == 3 {
                 anyhow::ensure!(tank.is_empty(), "--tank applies to 2D only");
-                return fluid::bench_fluid3(cells, steps);
+                return fluid::bench_fluid3(cells, steps, threads);
             }
+            anyhow::ensure!(threads == 1, "--threads applies to --dimensions 3 only");
             fluid::bench_fluid(cells, steps, tolerance)?;
             for depth in tank {
                 fluid::bench_tank(depth, at, intervals, cells, steps, tolerance)?;

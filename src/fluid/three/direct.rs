@@ -18,14 +18,18 @@
 //!
 //! The transforms are dense products (n_y + n_z multiply–adds a cell each way): on the tank grids,
 //! long in x and short across, that is cheaper than any iteration, and the residual is at round-off.
+//! They run as register-blocked matrix products, each value summed in the plain loop's order.
 
 use crate::math::Real;
+use crate::work::{chunk_bounds, split_at_bounds, Job, Workers};
 
 /// An orthonormal eigenbasis of the 1D negative second difference along one axis.
 #[derive(Debug, Clone)]
 struct Basis {
     /// `vectors[k * n + j]`: mode k at cell j.
     vectors: Vec<Real>,
+    /// The transpose, `transposed[j * n + k]` (for the inverse transform).
+    transposed: Vec<Real>,
     /// The mode's eigenvalue (1/m²).
     values: Vec<Real>,
     n: usize,
@@ -71,7 +75,27 @@ impl Basis {
                 values[k] = 4.0 / (h * h) * (PI * k as Real / (2.0 * nf)).sin().powi(2);
             }
         }
-        Self { vectors, values, n }
+        let mut transposed = vec![0.0; n * n];
+        for k in 0..n {
+            for j in 0..n {
+                transposed[j * n + k] = vectors[k * n + j];
+            }
+        }
+        Self {
+            vectors,
+            transposed,
+            values,
+            n,
+        }
+    }
+
+    /// The forward (`inverse` false: rows are modes) or inverse (rows are cells) matrix.
+    fn matrix(&self, inverse: bool) -> &[Real] {
+        if inverse {
+            &self.transposed
+        } else {
+            &self.vectors
+        }
     }
 }
 
@@ -88,7 +112,6 @@ pub struct DirectSolver3 {
     /// Per mode pair (q * ny + p): the eliminated pivots' reciprocals along x.
     inverse_pivots: Vec<Real>,
     scratch: Vec<Real>,
-    line: Vec<Real>,
 }
 
 impl DirectSolver3 {
@@ -134,46 +157,40 @@ impl DirectSolver3 {
             bz,
             inverse_pivots,
             scratch: vec![0.0; nx * ny * nz],
-            line: vec![0.0; nx],
         }
     }
 
     /// Solves `T ψ = r` (cell index `(k ny + j) nx + i`) for a right-hand side of zero sum;
-    /// returns ψ of zero mean in `x`.
-    pub fn solve(&mut self, r: &[Real], x: &mut [Real]) {
+    /// returns ψ of zero mean in `x`. The transforms and the lines along x run as jobs on `workers`
+    /// (of whole output planes or lines: the bits do not depend on the workers).
+    pub fn solve(&mut self, r: &[Real], x: &mut [Real], workers: &dyn Workers) {
         let (nx, ny, nz) = (self.nx, self.ny, self.nz);
         // Forward: along z into scratch, then along y back into x.
-        transform_z(&self.bz, r, &mut self.scratch, nx, ny, false);
-        transform_y(&self.by, &self.scratch, x, nx, nz, false);
+        product(workers, &self.bz, false, r, &mut self.scratch, nx * ny, 1);
+        product(workers, &self.by, false, &self.scratch, x, nx, nz);
         let off = -1.0 / (self.dx * self.dx);
-        for q in 0..nz {
-            for p in 0..ny {
-                let base = (q * ny + p) * nx;
-                let piv = &self.inverse_pivots[base..base + nx];
-                let y = &mut x[base..base + nx];
-                let first = (p == 0 && q == 0) as usize;
-                let line = &mut self.line;
-                // Forward elimination, then back substitution.
-                let mut prev = 0.0;
-                for i in first..nx {
-                    let b = if i == first { y[i] } else { y[i] - off * prev };
-                    line[i] = b;
-                    prev = b * piv[i];
-                }
-                let mut next = 0.0;
-                for i in (first..nx).rev() {
-                    let v = (line[i] - off * next) * piv[i];
-                    y[i] = v;
-                    next = v;
-                }
-                if first == 1 {
-                    y[0] = 0.0;
-                }
-            }
-        }
+        let per_job = (LINES_A_JOB / ny).max(1);
+        let bounds = chunk_bounds(nz, per_job);
+        let cuts: Vec<usize> = bounds.iter().map(|b| b * ny * nx).collect();
+        let pivots = &self.inverse_pivots;
+        let jobs: Vec<Job<'_>> = split_at_bounds(x, &cuts)
+            .into_iter()
+            .zip(bounds.windows(2))
+            .map(|(part, w)| -> Job<'_> {
+                let q0 = w[0];
+                Box::new(move || {
+                    for (l, y) in part.chunks_exact_mut(nx).enumerate() {
+                        let line = q0 * ny + l;
+                        let piv = &pivots[line * nx..(line + 1) * nx];
+                        eliminate(y, piv, off, (line == 0) as usize);
+                    }
+                })
+            })
+            .collect();
+        workers.run(jobs);
         // Inverse: along y into scratch, then along z back into x.
-        transform_y(&self.by, x, &mut self.scratch, nx, nz, true);
-        transform_z(&self.bz, &self.scratch, x, nx, ny, true);
+        product(workers, &self.by, true, x, &mut self.scratch, nx, nz);
+        product(workers, &self.bz, true, &self.scratch, x, nx * ny, 1);
         let mean = x.iter().sum::<Real>() / x.len() as Real;
         for v in x.iter_mut() {
             *v -= mean;
@@ -181,47 +198,165 @@ impl DirectSolver3 {
     }
 }
 
-/// `out(i, j, q) = Σ_k V[q][k] a(i, j, k)` (or the transpose when `inverse`).
-fn transform_z(b: &Basis, a: &[Real], out: &mut [Real], nx: usize, ny: usize, inverse: bool) {
-    let n = b.n;
-    let plane = nx * ny;
-    out.fill(0.0);
-    for q in 0..n {
-        let o = &mut out[q * plane..(q + 1) * plane];
-        for k in 0..n {
-            let c = if inverse {
-                b.vectors[k * n + q]
-            } else {
-                b.vectors[q * n + k]
-            };
-            let src = &a[k * plane..(k + 1) * plane];
-            for (o, s) in o.iter_mut().zip(src) {
-                *o += c * s;
+/// Mode lines a job of the elimination takes at least.
+const LINES_A_JOB: usize = 256;
+
+/// Thomas's elimination of one line `(T_x + shift) y = b` in place (`b` in `y`), with the pivots'
+/// reciprocals `piv`, the off-diagonal `off`, from node `first` (1 for the pinned mode (0, 0)).
+#[inline]
+fn eliminate(y: &mut [Real], piv: &[Real], off: Real, first: usize) {
+    let nx = y.len();
+    // Forward elimination, then back substitution.
+    let mut prev = 0.0;
+    for i in first..nx {
+        let b = if i == first { y[i] } else { y[i] - off * prev };
+        y[i] = b;
+        prev = b * piv[i];
+    }
+    let mut next = 0.0;
+    for i in (first..nx).rev() {
+        let v = (y[i] - off * next) * piv[i];
+        y[i] = v;
+        next = v;
+    }
+    if first == 1 {
+        y[0] = 0.0;
+    }
+}
+
+/// In each of `batches` consecutive blocks, `out(r, t) = Σ_k m(r, k) a(k, t)` for the n × n matrix
+/// `m` of `basis` (its modes as rows, or when `inverse` its transpose) and the block's n rows of `cols` values: the transform along z is one block of
+/// rows of a whole plane, the one along y a block per z plane of rows of x lines. Each value is
+/// summed from 0 in the order k = 0, 1, …, n − 1, as the plain loop would; the jobs are groups of
+/// output rows.
+fn product(
+    workers: &dyn Workers,
+    basis: &Basis,
+    inverse: bool,
+    a: &[Real],
+    out: &mut [Real],
+    cols: usize,
+    batches: usize,
+) {
+    let (m, n) = (basis.matrix(inverse), basis.n);
+    let rows = n * batches;
+    // Jobs of whole output rows; a job's rows stay inside one block.
+    let per_job = (PRODUCT_VALUES / cols.max(1)).clamp(1, n.div_ceil(2));
+    let mut bounds = vec![0];
+    for b in 0..batches {
+        let mut r = per_job;
+        while r < n {
+            bounds.push(b * n + r);
+            r += per_job;
+        }
+        bounds.push((b + 1) * n);
+    }
+    let cuts: Vec<usize> = bounds.iter().map(|r| r * cols).collect();
+    debug_assert_eq!(*bounds.last().unwrap(), rows);
+    let jobs: Vec<Job<'_>> = split_at_bounds(out, &cuts)
+        .into_iter()
+        .zip(bounds.windows(2))
+        .map(|(part, w)| -> Job<'_> {
+            let (batch, r0) = (w[0] / n, w[0] % n);
+            let block = &a[batch * n * cols..(batch + 1) * n * cols];
+            let rows = &m[r0 * n..(r0 + w[1] - w[0]) * n];
+            Box::new(move || product_rows(rows, block, part, n, cols))
+        })
+        .collect();
+    workers.run(jobs);
+}
+
+/// Output values a job of [`product`] takes at least (each job reads the whole block `a`), and at
+/// most half the block's rows, so that two workers share even one block.
+const PRODUCT_VALUES: usize = 65536;
+
+/// `out(r, t) = Σ_k m(r, k) a(k, t)` for the rows of `m` (each `n` long) and `a`'s n rows of `cols`.
+fn product_rows(m: &[Real], a: &[Real], out: &mut [Real], n: usize, cols: usize) {
+    #[cfg(target_arch = "x86_64")]
+    if crate::work::avx2(true) {
+        // SAFETY: `work::avx2` returned true: the processor has AVX2, which the function is
+        // compiled for.
+        unsafe { product_rows_avx2(m, a, out, n, cols) };
+        return;
+    }
+    product_rows_with(m, a, out, n, cols)
+}
+
+/// [`product_rows`] with AVX2 enabled.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn product_rows_avx2(m: &[Real], a: &[Real], out: &mut [Real], n: usize, cols: usize) {
+    product_rows_with(m, a, out, n, cols)
+}
+
+/// Rows of the output computed together (each matrix value loaded once for them), and the columns
+/// of one register block.
+const ROWS: usize = 4;
+const COLS: usize = 8;
+/// Columns of `a` swept by one tile (kept in cache while every row block passes over it).
+const TILE: usize = 256;
+
+#[inline(always)]
+fn product_rows_with(m: &[Real], a: &[Real], out: &mut [Real], n: usize, cols: usize) {
+    let rows = m.len() / n;
+    for t0 in (0..cols).step_by(TILE) {
+        let t1 = (t0 + TILE).min(cols);
+        let mut r = 0;
+        while r + ROWS <= rows {
+            let mr: [&[Real]; ROWS] = std::array::from_fn(|d| &m[(r + d) * n..(r + d + 1) * n]);
+            let mut t = t0;
+            while t + COLS <= t1 {
+                let mut acc = [[0.0; COLS]; ROWS];
+                for k in 0..n {
+                    let s: &[Real; COLS] = a[k * cols + t..][..COLS].try_into().expect("COLS");
+                    for d in 0..ROWS {
+                        let c = mr[d][k];
+                        for l in 0..COLS {
+                            acc[d][l] += c * s[l];
+                        }
+                    }
+                }
+                for (d, acc) in acc.iter().enumerate() {
+                    out[(r + d) * cols + t..][..COLS].copy_from_slice(acc);
+                }
+                t += COLS;
+            }
+            for t in t..t1 {
+                for d in 0..ROWS {
+                    out[(r + d) * cols + t] = dot_column(mr[d], a, cols, t);
+                }
+            }
+            r += ROWS;
+        }
+        for r in r..rows {
+            let mr = &m[r * n..(r + 1) * n];
+            let mut t = t0;
+            while t + COLS <= t1 {
+                let mut acc = [0.0; COLS];
+                for (k, &c) in mr.iter().enumerate() {
+                    let s: &[Real; COLS] = a[k * cols + t..][..COLS].try_into().expect("COLS");
+                    for l in 0..COLS {
+                        acc[l] += c * s[l];
+                    }
+                }
+                out[r * cols + t..][..COLS].copy_from_slice(&acc);
+                t += COLS;
+            }
+            for t in t..t1 {
+                out[r * cols + t] = dot_column(mr, a, cols, t);
             }
         }
     }
 }
 
-/// `out(i, p, k) = Σ_j V[p][j] a(i, j, k)` (or the transpose when `inverse`).
-fn transform_y(b: &Basis, a: &[Real], out: &mut [Real], nx: usize, nz: usize, inverse: bool) {
-    let n = b.n;
-    out.fill(0.0);
-    for k in 0..nz {
-        for p in 0..n {
-            let o = &mut out[(k * n + p) * nx..][..nx];
-            for j in 0..n {
-                let c = if inverse {
-                    b.vectors[j * n + p]
-                } else {
-                    b.vectors[p * n + j]
-                };
-                let src = &a[(k * n + j) * nx..][..nx];
-                for (o, s) in o.iter_mut().zip(src) {
-                    *o += c * s;
-                }
-            }
-        }
+/// `Σ_k row(k) a(k, t)` from 0 in the order of k.
+#[inline(always)]
+fn dot_column(row: &[Real], a: &[Real], cols: usize, t: usize) -> Real {
+    let mut s = 0.0;
+    for (k, &c) in row.iter().enumerate() {
+        s += c * a[k * cols + t];
     }
+    s
 }
 
 #[cfg(test)]
@@ -282,7 +417,7 @@ mod tests {
             let mean = r.iter().sum::<Real>() / n as Real;
             r.iter_mut().for_each(|v| *v -= mean);
             let mut x = vec![0.0; n];
-            DirectSolver3::new(dims, h, periodic).solve(&r, &mut x);
+            DirectSolver3::new(dims, h, periodic).solve(&r, &mut x, &crate::work::Serial);
             let back = apply(dims, h, periodic, &x);
             let res = back
                 .iter()

@@ -25,10 +25,12 @@
 //! 0.8 in 2D).
 
 pub mod direct;
+mod momentum;
 pub mod setups;
 
 use super::{face_value, Advection, FluidError, Wall};
 use crate::math::Real;
+use crate::work::SharedWorkers;
 use direct::DirectSolver3;
 
 /// The fraction of the explicit viscous limit 1/(2ν Σ 1/Δ²) a step may take. 0.8, the 2D solver's,
@@ -42,7 +44,7 @@ pub const VISCOUS_SAFETY: Real = 0.5;
 pub const G3: usize = 2;
 
 /// A field of `n[0] × n[1] × n[2]` nodes with [`G3`] ghosts on every side, x fastest.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct Field3 {
     /// Nodes along x, y, z (ghosts excluded).
     pub n: [usize; 3],
@@ -207,6 +209,10 @@ pub struct Fluid3 {
     /// Applied acceleration per face (momentum coupling), one field per component; zero unless set.
     pub accel: [Field3; 3],
     solver: DirectSolver3,
+    /// The momentum stage's output, swapped with `vel` each step (no state of its own).
+    star: [Field3; 3],
+    /// Where the momentum stage and the pressure solve run their jobs ([`crate::work`]).
+    workers: SharedWorkers,
     time: Real,
     step: u64,
 }
@@ -254,6 +260,7 @@ impl Fluid3 {
             Field3::new(grid.nodes(2)),
         ];
         let accel = vel.clone();
+        let star = vel.clone();
         let mut rho = Field3::new(grid.nodes(3));
         rho.data.fill(params.density);
         let [nx, ny, nz] = grid.cells;
@@ -268,6 +275,8 @@ impl Fluid3 {
             psi: vec![0.0; nx * ny * nz],
             accel,
             solver,
+            star,
+            workers: crate::work::serial(),
             time: 0.0,
             step: 0,
         })
@@ -304,6 +313,11 @@ impl Fluid3 {
         targets.push(&mut self.psi);
         (self.time, self.step) = st.put_into(&Self::STATE, targets)?;
         Ok(())
+    }
+
+    /// Runs the momentum stage and the pressure solve on `workers`; the bits do not depend on them.
+    pub fn set_workers(&mut self, workers: SharedWorkers) {
+        self.workers = workers;
     }
 
     /// Simulated time (s).
@@ -346,15 +360,15 @@ impl Fluid3 {
     /// One step of Δt = `dt`.
     pub fn step(&mut self, dt: Real) -> Result<Step3Report, FluidError> {
         self.fill_ghosts();
-        let star = [
-            self.momentum(0, dt),
-            self.momentum(1, dt),
-            self.momentum(2, dt),
-        ];
+        let mut star = std::mem::take(&mut self.star);
+        for (c, out) in star.iter_mut().enumerate() {
+            self.momentum_into(c, dt, out);
+        }
         if self.params.advect_density {
             self.advect_density(dt);
         }
-        self.vel = star;
+        std::mem::swap(&mut self.vel, &mut star);
+        self.star = star;
         let report = self.project(dt);
         self.step += 1;
         self.time += dt;
@@ -380,70 +394,6 @@ impl Fluid3 {
             fill_field(&mut self.vel[c], Some(c), &walls, periodic);
         }
         fill_field(&mut self.rho, None, &walls, periodic);
-    }
-
-    /// The provisional component `c` after the momentum update (ghosts filled before).
-    fn momentum(&self, c: usize, dt: Real) -> Field3 {
-        let q = &self.vel[c];
-        let mut out = q.clone();
-        let scheme = self.params.advection;
-        let nu = self.params.viscosity;
-        let h = self.grid.size;
-        let s = [q.stride(0), q.stride(1), q.stride(2)];
-        let walled_own = !(c == 1 && self.grid.periodic_y);
-        let n = q.n;
-        let (lo, hi) = if walled_own { (1, n[c] - 1) } else { (0, n[c]) };
-        let buoyant = c == 2;
-        let (g, rho_w) = (self.params.gravity, self.params.density);
-        let a0 = self.params.acceleration[c];
-        for k in 0..n[2] {
-            for j in 0..n[1] {
-                for i in 0..n[0] {
-                    let node = [i, j, k];
-                    if node[c] < lo || node[c] >= hi {
-                        continue;
-                    }
-                    let (ii, jj, kk) = (i as isize, j as isize, k as isize);
-                    let m = q.idx(ii, jj, kk);
-                    let d = &q.data;
-                    let q0 = d[m];
-                    let mut adv = 0.0;
-                    let mut lap = 0.0;
-                    for a in 0..3 {
-                        let st = s[a];
-                        let (qm2, qm1, qp1, qp2) =
-                            (d[m - 2 * st], d[m - st], d[m + st], d[m + 2 * st]);
-                        // Advecting velocities at the far and near faces of the control volume.
-                        let (far, near) = if a == c {
-                            (0.5 * (q0 + qp1), 0.5 * (qm1 + q0))
-                        } else {
-                            let o = &self.vel[a];
-                            let mut at = [ii, jj, kk];
-                            at[a] += 1;
-                            let f0 = o.at(at[0], at[1], at[2]);
-                            at[c] -= 1;
-                            let f1 = o.at(at[0], at[1], at[2]);
-                            let mut at = [ii, jj, kk];
-                            let n0 = o.at(at[0], at[1], at[2]);
-                            at[c] -= 1;
-                            let n1 = o.at(at[0], at[1], at[2]);
-                            (0.5 * (f0 + f1), 0.5 * (n0 + n1))
-                        };
-                        let ff = far * face_value(scheme, qm1, q0, qp1, qp2, far);
-                        let fnr = near * face_value(scheme, qm2, qm1, q0, qp1, near);
-                        adv += (ff - fnr) / h[a];
-                        lap += (qp1 - 2.0 * q0 + qm1) / (h[a] * h[a]);
-                    }
-                    let mut f = a0 + self.accel[c].data[self.accel[c].idx(ii, jj, kk)];
-                    if buoyant {
-                        let rho = 0.5 * (self.rho.at(ii, jj, kk - 1) + self.rho.at(ii, jj, kk));
-                        f -= (rho - rho_w) / rho_w * g;
-                    }
-                    out.data[m] = q0 + dt * (-adv + nu * lap + f);
-                }
-            }
-        }
-        out
     }
 
     /// Advects the density as a scalar with the TVD fluxes of the current velocity.
@@ -482,64 +432,83 @@ impl Fluid3 {
     /// The discrete divergence of each cell, index (k ny + j) nx + i.
     pub fn divergence(&self) -> Vec<Real> {
         let [nx, ny, nz] = self.grid.cells;
-        let h = self.grid.size;
         let mut out = vec![0.0; nx * ny * nz];
+        self.divergence_into(&mut out);
+        out
+    }
+
+    /// [`Fluid3::divergence`] into `out`, row by row:
+    /// `(u_{i+1} − u_i)/Δx + (v_{j+1} − v_j)/Δy + (w_{k+1} − w_k)/Δz`, summed in that order from 0,
+    /// v_{n_y} read as v_0 when y is periodic.
+    fn divergence_into(&self, out: &mut [Real]) {
+        let [nx, ny, nz] = self.grid.cells;
+        let h = self.grid.size;
+        let [u, v, w] = &self.vel;
+        fn line(f: &Field3, j: usize, k: usize, n: usize) -> &[Real] {
+            let m = f.idx(0, j as isize, k as isize);
+            &f.data[m..m + n]
+        }
         for k in 0..nz {
             for j in 0..ny {
+                let ur = line(u, j, k, nx + 1);
+                let jn = if self.grid.periodic_y && j + 1 == ny {
+                    0
+                } else {
+                    j + 1
+                };
+                let (vs, vn) = (line(v, j, k, nx), line(v, jn, k, nx));
+                let (wb, wt) = (line(w, j, k, nx), line(w, j, k + 1, nx));
+                let o = &mut out[(k * ny + j) * nx..][..nx];
                 for i in 0..nx {
                     let mut d = 0.0;
-                    for a in 0..3 {
-                        let f = &self.vel[a];
-                        let mut at = [i as isize, j as isize, k as isize];
-                        let near = f.at(at[0], at[1], at[2]);
-                        at[a] += 1;
-                        if a == 1 && self.grid.periodic_y && at[1] == ny as isize {
-                            at[1] = 0;
-                        }
-                        d += (f.at(at[0], at[1], at[2]) - near) / h[a];
-                    }
-                    out[(k * ny + j) * nx + i] = d;
+                    d += (ur[i + 1] - ur[i]) / h[0];
+                    d += (vn[i] - vs[i]) / h[1];
+                    d += (wt[i] - wb[i]) / h[2];
+                    o[i] = d;
                 }
             }
         }
-        out
     }
 
     /// Projects the velocity onto the divergence-free fields.
     pub fn project(&mut self, dt: Real) -> Step3Report {
-        let [nx, ny, _] = self.grid.cells;
+        let [nx, ny, nz] = self.grid.cells;
         let h = self.grid.size;
-        let rhs: Vec<Real> = self.divergence().iter().map(|d| -d / dt).collect();
+        let mut rhs = vec![0.0; nx * ny * nz];
+        self.divergence_into(&mut rhs);
+        rhs.iter_mut().for_each(|d| *d = -*d / dt);
         let norm = rhs.iter().map(|v| v * v).sum::<Real>().sqrt();
         let mut psi = std::mem::take(&mut self.psi);
-        self.solver.solve(&rhs, &mut psi);
-        let at = |i: isize, j: isize, k: isize| {
-            let j = j.rem_euclid(ny as isize);
-            psi[(k as usize * ny + j as usize) * nx + i as usize]
-        };
-        for c in 0..3 {
-            let f = &mut self.vel[c];
+        self.solver.solve(&rhs, &mut psi, self.workers.as_ref());
+        let psi_line = |j: usize, k: usize| &psi[(k * ny + j) * nx..][..nx];
+        for (c, f) in self.vel.iter_mut().enumerate() {
             let n = f.n;
             let walled = !(c == 1 && self.grid.periodic_y);
             for k in 0..n[2] {
+                if c == 2 && (k == 0 || k == n[2] - 1) {
+                    continue;
+                }
                 for j in 0..n[1] {
-                    for i in 0..n[0] {
-                        let node = [i, j, k];
-                        if walled && (node[c] == 0 || node[c] == n[c] - 1) {
-                            continue;
-                        }
-                        let (ii, jj, kk) = (i as isize, j as isize, k as isize);
-                        let mut below = [ii, jj, kk];
-                        below[c] -= 1;
-                        let grad = (at(ii, jj, kk) - at(below[0], below[1], below[2])) / h[c];
-                        let m = f.idx(ii, jj, kk);
-                        f.data[m] -= dt * grad;
+                    if c == 1 && walled && (j == 0 || j == n[1] - 1) {
+                        continue;
+                    }
+                    // ψ on either side of the faces of this row.
+                    let (here, below, i0) = match c {
+                        0 => (&psi_line(j, k)[1..], &psi_line(j, k)[..nx - 1], 1),
+                        1 => (psi_line(j % ny, k), psi_line((j + ny - 1) % ny, k), 0),
+                        _ => (psi_line(j, k), psi_line(j, k - 1), 0),
+                    };
+                    let m = f.idx(i0, j as isize, k as isize);
+                    let row = &mut f.data[m..m + here.len()];
+                    for ((q, a), b) in row.iter_mut().zip(here).zip(below) {
+                        *q -= dt * ((a - b) / h[c]);
                     }
                 }
             }
         }
         self.psi = psi;
-        let div = self.divergence();
+        let mut div = rhs;
+        self.divergence_into(&mut div);
         let residual = if norm > 0.0 {
             div.iter().map(|d| (d / dt).powi(2)).sum::<Real>().sqrt() / norm
         } else {

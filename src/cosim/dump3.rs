@@ -129,11 +129,13 @@ pub fn start3(
     workers: SharedWorkers,
     progress: &mut dyn FnMut(Progress),
 ) -> Result<(DemSide3, FluidSide3), Dump3Error> {
+    let mut fluid = FluidSide3::from_scenario(s)?;
+    fluid.fluid.set_workers(workers.clone());
     let mut dump = BargeDump3::new(s)?;
     dump.world.set_workers(workers);
     let fill = dump.fill(progress)?;
     dump.release();
-    Ok((DemSide3::new(dump, fill), FluidSide3::from_scenario(s)?))
+    Ok((DemSide3::new(dump, fill), fluid))
 }
 
 /// Runs a 3D dump to its end in one process: filled, opened, and the two sides driven through
@@ -160,7 +162,8 @@ pub fn resume_dump3(
     obs: &mut dyn Observer<DemSide3, FluidSide3>,
     clock: &mut dyn Clock,
 ) -> Result<Dump3Outcome, Dump3Error> {
-    let fresh = FluidSide3::from_scenario(s)?;
+    let mut fresh = FluidSide3::from_scenario(s)?;
+    fresh.fluid.set_workers(workers.clone());
     let (mut dem, mut fluid, from) =
         resumed_sides::<DemSide3, FluidSide3>(s, dem_cp, fluid_cp, fresh, workers)?;
     let run = drive_from(&mut dem, &mut fluid, s, obs, clock, from);

@@ -87,7 +87,7 @@ pub enum BenchWhich {
         #[arg(long, default_value_t = 100)]
         checkpoint_every: u64,
     },
-    /// Lid-driven cavity at Re = 1000, lid CFL 0.5 (the OpenFOAM anchor), one thread: cell-steps per second.
+    /// Lid-driven cavity at Re = 1000, lid CFL 0.5 (the OpenFOAM anchor; the square on one thread, the cube on `--threads`): cell-steps per second.
     Fluid {
         /// Cells per side.
         #[arg(long, default_value_t = 256)]

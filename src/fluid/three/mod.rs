@@ -30,7 +30,7 @@ pub mod setups;
 
 use super::{face_value, Advection, FluidError, Wall};
 use crate::math::Real;
-use crate::work::SharedWorkers;
+use crate::work::{Job, SharedWorkers};
 use direct::DirectSolver3;
 
 /// The fraction of the explicit viscous limit 1/(2ν Σ 1/Δ²) a step may take. 0.8, the 2D solver's,
@@ -104,6 +104,33 @@ impl Field3 {
         }
         m
     }
+}
+
+/// Nodes a job of a stage over z planes covers at least: enough to amortise its hand-out, few
+/// enough that the 3D tanks make several jobs.
+const JOB_NODES: usize = 16384;
+
+/// The planes `k_lo..k_hi` (interior indices) of a field's `data` (plane stride `sz`) cut into jobs
+/// of whole planes of at least [`JOB_NODES`] nodes, cut by the grid alone: each piece with its
+/// planes and the flat index of its first node.
+pub(crate) fn plane_pieces(
+    data: &mut [Real],
+    sz: usize,
+    (k_lo, k_hi): (usize, usize),
+) -> Vec<(&mut [Real], (usize, usize), usize)> {
+    let per_job = (JOB_NODES / sz.max(1)).max(1);
+    let bounds = crate::work::chunk_bounds(k_hi - k_lo, per_job);
+    let mut cuts: Vec<usize> = vec![0];
+    cuts.extend(bounds.iter().map(|b| (b + k_lo + G3) * sz));
+    cuts.push(data.len());
+    let mut pieces = crate::work::split_at_bounds(data, &cuts);
+    pieces.pop();
+    pieces
+        .into_iter()
+        .skip(1)
+        .zip(bounds.windows(2))
+        .map(|(piece, w)| (piece, (w[0] + k_lo, w[1] + k_lo), (w[0] + k_lo + G3) * sz))
+        .collect()
 }
 
 /// The box: cells, sizes and the y boundaries.
@@ -444,30 +471,38 @@ impl Fluid3 {
         let [nx, ny, nz] = self.grid.cells;
         let h = self.grid.size;
         let [u, v, w] = &self.vel;
+        let periodic = self.grid.periodic_y;
         fn line(f: &Field3, j: usize, k: usize, n: usize) -> &[Real] {
             let m = f.idx(0, j as isize, k as isize);
             &f.data[m..m + n]
         }
-        for k in 0..nz {
-            for j in 0..ny {
-                let ur = line(u, j, k, nx + 1);
-                let jn = if self.grid.periodic_y && j + 1 == ny {
-                    0
-                } else {
-                    j + 1
-                };
-                let (vs, vn) = (line(v, j, k, nx), line(v, jn, k, nx));
-                let (wb, wt) = (line(w, j, k, nx), line(w, j, k + 1, nx));
-                let o = &mut out[(k * ny + j) * nx..][..nx];
-                for i in 0..nx {
-                    let mut d = 0.0;
-                    d += (ur[i + 1] - ur[i]) / h[0];
-                    d += (vn[i] - vs[i]) / h[1];
-                    d += (wt[i] - wb[i]) / h[2];
-                    o[i] = d;
-                }
-            }
-        }
+        let plane = nx * ny;
+        let bounds = crate::work::chunk_bounds(nz, (JOB_NODES / plane.max(1)).max(1));
+        let cuts: Vec<usize> = bounds.iter().map(|b| b * plane).collect();
+        let jobs: Vec<Job<'_>> = crate::work::split_at_bounds(out, &cuts)
+            .into_iter()
+            .zip(bounds.windows(2))
+            .map(|(part, b)| -> Job<'_> {
+                let k0 = b[0];
+                Box::new(move || {
+                    for (r, o) in part.chunks_exact_mut(nx).enumerate() {
+                        let (j, k) = (r % ny, k0 + r / ny);
+                        let ur = line(u, j, k, nx + 1);
+                        let jn = if periodic && j + 1 == ny { 0 } else { j + 1 };
+                        let (vs, vn) = (line(v, j, k, nx), line(v, jn, k, nx));
+                        let (wb, wt) = (line(w, j, k, nx), line(w, j, k + 1, nx));
+                        for i in 0..nx {
+                            let mut d = 0.0;
+                            d += (ur[i + 1] - ur[i]) / h[0];
+                            d += (vn[i] - vs[i]) / h[1];
+                            d += (wt[i] - wb[i]) / h[2];
+                            o[i] = d;
+                        }
+                    }
+                })
+            })
+            .collect();
+        self.workers.run(jobs);
     }
 
     /// Projects the velocity onto the divergence-free fields.
@@ -481,31 +516,38 @@ impl Fluid3 {
         let mut psi = std::mem::take(&mut self.psi);
         self.solver.solve(&rhs, &mut psi, self.workers.as_ref());
         let psi_line = |j: usize, k: usize| &psi[(k * ny + j) * nx..][..nx];
+        let psi_line = &psi_line;
+        let periodic = self.grid.periodic_y;
+        let mut jobs: Vec<Job<'_>> = Vec::new();
         for (c, f) in self.vel.iter_mut().enumerate() {
             let n = f.n;
-            let walled = !(c == 1 && self.grid.periodic_y);
-            for k in 0..n[2] {
-                if c == 2 && (k == 0 || k == n[2] - 1) {
-                    continue;
-                }
-                for j in 0..n[1] {
-                    if c == 1 && walled && (j == 0 || j == n[1] - 1) {
-                        continue;
+            let walled = !(c == 1 && periodic);
+            let (k_lo, k_hi) = if c == 2 { (1, n[2] - 1) } else { (0, n[2]) };
+            let (sy, sz) = (f.stride(1), f.stride(2));
+            for (piece, planes, first) in plane_pieces(&mut f.data, sz, (k_lo, k_hi)) {
+                jobs.push(Box::new(move || {
+                    for k in planes.0..planes.1 {
+                        for j in 0..n[1] {
+                            if c == 1 && walled && (j == 0 || j == n[1] - 1) {
+                                continue;
+                            }
+                            // ψ on either side of the faces of this row.
+                            let (here, below, i0) = match c {
+                                0 => (&psi_line(j, k)[1..], &psi_line(j, k)[..nx - 1], 1),
+                                1 => (psi_line(j % ny, k), psi_line((j + ny - 1) % ny, k), 0),
+                                _ => (psi_line(j, k), psi_line(j, k - 1), 0),
+                            };
+                            let m = (k + G3) * sz + (j + G3) * sy + i0 + G3 - first;
+                            let row = &mut piece[m..m + here.len()];
+                            for ((q, a), b) in row.iter_mut().zip(here).zip(below) {
+                                *q -= dt * ((a - b) / h[c]);
+                            }
+                        }
                     }
-                    // ψ on either side of the faces of this row.
-                    let (here, below, i0) = match c {
-                        0 => (&psi_line(j, k)[1..], &psi_line(j, k)[..nx - 1], 1),
-                        1 => (psi_line(j % ny, k), psi_line((j + ny - 1) % ny, k), 0),
-                        _ => (psi_line(j, k), psi_line(j, k - 1), 0),
-                    };
-                    let m = f.idx(i0, j as isize, k as isize);
-                    let row = &mut f.data[m..m + here.len()];
-                    for ((q, a), b) in row.iter_mut().zip(here).zip(below) {
-                        *q -= dt * ((a - b) / h[c]);
-                    }
-                }
+                }));
             }
         }
+        self.workers.run(jobs);
         self.psi = psi;
         let mut div = rhs;
         self.divergence_into(&mut div);

@@ -16,7 +16,7 @@
 //! node-by-node form of the equations (the test below keeps that form), so neither the jobs nor the
 //! copy chosen changes a bit.
 
-use super::{Field3, Fluid3, G3};
+use super::{plane_pieces, Field3, Fluid3};
 use crate::fluid::{face_value, Advection};
 use crate::math::Real;
 use crate::work::{self, Job};
@@ -184,10 +184,6 @@ impl Planes<'_> {
     }
 }
 
-/// Nodes a job of the momentum stage covers at least (whole z planes): enough to amortise its
-/// hand-out, few enough that the 3D tanks make several jobs.
-const JOB_NODES: usize = 16384;
-
 impl Fluid3 {
     /// The provisional component `c` into `out` (a field of its shape), ghosts filled before: the
     /// nodes the stage does not update (the walls' normal nodes, the ghosts) are copied from q.
@@ -213,27 +209,17 @@ impl Fluid3 {
             g: self.params.gravity,
             rho_w: self.params.density,
         };
-        let sz = q.stride(2);
-        let per_job = (JOB_NODES / (n[0] * n[1]).max(1)).max(1);
-        let bounds = work::chunk_bounds(hi[2] - lo[2], per_job);
-        let mut cuts: Vec<usize> = vec![0];
-        cuts.extend(bounds.iter().map(|b| (b + lo[2] + G3) * sz));
-        cuts.push(out.data.len());
-        let mut pieces = work::split_at_bounds(&mut out.data, &cuts);
-        pieces.pop();
         let van_leer = self.params.advection == Advection::VanLeer;
-        let jobs: Vec<Job<'_>> = pieces
+        let jobs: Vec<Job<'_>> = plane_pieces(&mut out.data, q.stride(2), (lo[2], hi[2]))
             .into_iter()
-            .skip(1)
-            .zip(bounds.windows(2))
-            .map(|(piece, w)| -> Job<'_> {
+            .map(|(piece, planes, first)| -> Job<'_> {
                 let planes = Planes {
                     fluid: self,
                     k,
                     i: (lo[0], hi[0]),
                     j: (lo[1], hi[1]),
-                    planes: (w[0] + lo[2], w[1] + lo[2]),
-                    first: (w[0] + lo[2] + G3) * sz,
+                    planes,
+                    first,
                 };
                 Box::new(move || match c {
                     0 => planes.dispatch::<0>(van_leer, piece),

@@ -216,6 +216,54 @@ fn bad_input_is_a_message_not_a_panic() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("--threads must be at least 1"));
 }
 
+/// `bench fluid --dimensions 3 --threads 1,2` times the cube once per count, each with the same
+/// state digest (the jobs are cut by the grid, not by the threads); `--threads` on the 2D cavity,
+/// which runs on one, is refused by name.
+#[test]
+fn cube_bench_prints_one_digest_for_every_thread_count() {
+    let out = dumpsim()
+        .args([
+            "bench",
+            "fluid",
+            "--dimensions",
+            "3",
+            "--cells",
+            "24",
+            "--steps",
+            "5",
+            "--threads",
+            "1,2",
+        ])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let digests: Vec<&str> = text
+        .lines()
+        .filter_map(|l| l.split("state digest ").nth(1))
+        .collect();
+    assert_eq!(digests.len(), 2, "{text}");
+    assert_eq!(digests[0], digests[1], "{text}");
+    assert!(
+        text.contains("1 thread(s)") && text.contains("2 thread(s)"),
+        "{text}"
+    );
+    let out = dumpsim()
+        .args(["bench", "fluid", "--threads", "2", "--steps", "1"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("--threads applies to --dimensions 3 only"),
+        "{err}"
+    );
+}
+
 /// `--exchange parallel` reaches the run: the scenario the run writes names it, and the fluid,
 /// which then sees the grains one interval late, ends on other bits than with the serial exchange.
 #[test]

@@ -115,9 +115,10 @@ pub enum BenchWhich {
         /// 2 (the square cavity) or 3 (the cube, N³ cells; `--tank` then does not apply).
         #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u8).range(2..=3))]
         dimensions: u8,
-        /// Worker threads of the 3D cube (the 2D cavity runs on one); the bits do not depend on it.
-        #[arg(long, default_value_t = 1)]
-        threads: usize,
+        /// Thread counts of the 3D cube, comma-separated; each runs the cube from the start and
+        /// prints its state digest, which does not depend on the count (the 2D cavity runs on one).
+        #[arg(long, value_delimiter = ',', default_value = "1")]
+        threads: Vec<usize>,
     },
 }
 
@@ -242,9 +243,15 @@ pub fn bench(which: BenchWhich) -> anyhow::Result<()> {
         } => {
             if dimensions == 3 {
                 anyhow::ensure!(tank.is_empty(), "--tank applies to 2D only");
-                return fluid::bench_fluid3(cells, steps, threads);
+                for t in threads {
+                    fluid::bench_fluid3(cells, steps, t)?;
+                }
+                return Ok(());
             }
-            anyhow::ensure!(threads == 1, "--threads applies to --dimensions 3 only");
+            anyhow::ensure!(
+                threads == [1],
+                "--threads applies to --dimensions 3 only (the 2D cavity runs on one thread)"
+            );
             fluid::bench_fluid(cells, steps, tolerance)?;
             for depth in tank {
                 fluid::bench_tank(depth, at, intervals, cells, steps, tolerance)?;

@@ -561,6 +561,7 @@ impl SphereWorld {
             radius: &g.radius,
         };
         let periodic = self.params.periodic_y;
+        let rolling = self.params.contact.rolling_friction > 0.0;
         let constants = &self.pair_constants;
         let p = &mut self.pairs;
         let rows = work::chunk_bounds(g.len(), chunk(g.len()));
@@ -583,6 +584,7 @@ impl SphereWorld {
                         let k0 = start[r0];
                         *count = pair_loop::pair_rows(
                             law,
+                            rolling,
                             periodic,
                             kin,
                             start,
@@ -620,6 +622,7 @@ impl SphereWorld {
         torque.iter_mut().for_each(|t| *t = Vector3::zeros());
         pair_loop::pair_rows(
             law,
+            self.params.contact.rolling_friction > 0.0,
             self.params.periodic_y,
             &kin,
             &p.start,
@@ -1124,7 +1127,8 @@ mod tests {
     fn pair_loop_gives_the_bits_of_the_plain_law() {
         // A dense random cloud, periodic in y, with springs of every kind: none, in the plane,
         // turned a little (the series) and far out of it (the square root); sliding and sticking
-        // pairs, pairs apart, opening joints; rolling resistance on.
+        // pairs, pairs apart, opening joints; rolling resistance on, then off (the loop's path
+        // without the rolling spring).
         let mut rng = crate::rng::SplitMix64::new(11);
         let periodic = Some(PeriodicY {
             lo: 0.0,
@@ -1141,108 +1145,117 @@ mod tests {
             g.velocity[k] = vector3(rng.normal(), rng.normal(), rng.normal());
             g.omega[k] = vector3(rng.normal(), rng.normal(), rng.normal());
         }
-        let c = ContactParameters {
-            normal_stiffness: 2e5,
-            tangential_stiffness: 2e5 * 2.0 / 7.0,
-            normal_damping_ratio: 0.3,
-            tangential_damping_ratio: 0.2,
-            friction: 0.5,
-            wall_friction: 0.5,
-            rolling_friction: 0.3,
-            rolling_damping_ratio: 0.3,
-        };
-        let law = Law::new(&c, c.friction, 1e-4);
-        let mut list = PairList::default();
-        list.rebuild(&g.position, &g.radius, 0.2, periodic);
-        let of = |k: usize| (g.mass[k], g.radius[k], g.inertia[k]);
-        let mut constants = Vec::new();
-        for i in 0..g.len() {
-            for &j in &list.partner[list.start[i]..list.start[i + 1]] {
-                let j = j as usize;
-                constants.push(Constants {
-                    sqrt_meff: contact_law::constants::sqrt_meff(g.mass[i], g.mass[j]),
-                    rolling: contact_law::constants::rolling_of_pair(&c, of(i), of(j)),
-                });
-            }
-        }
-        let mut kinds = [0usize; 4];
-        for h in list.history.iter_mut() {
-            let kind = (rng.uniform() * 4.0) as usize;
-            kinds[kind] += 1;
-            let a = vector3(rng.normal(), rng.normal(), rng.normal());
-            let scale = [0.0, 1e-3, 1e3, 1e5][kind];
-            h.shear = a * scale;
-            h.roll = vector3(rng.normal(), rng.normal(), rng.normal()) * scale * 1e-4;
-            h.touching = kind != 0;
-        }
-        assert!(kinds.iter().all(|&k| k > 20), "{kinds:?}");
-        let kin = Kinematics {
-            position: &g.position,
-            velocity: &g.velocity,
-            omega: &g.omega,
-            radius: &g.radius,
-        };
-        let bits = |o: &PairOut| {
-            let v = [o.force, o.torque_row, o.torque_partner];
-            (o.active, v.map(|x| x.map(|c| c.to_bits())))
-        };
-        let hbits = |h: &History| {
-            (
-                h.touching,
-                [h.shear, h.roll].map(|x| x.map(|c| c.to_bits())),
-            )
-        };
-        // The whole list, and a job's rows in the middle of it.
-        for rows in [0..g.len(), 57..203] {
-            let (k0, k1) = (list.start[rows.start], list.start[rows.end]);
-            let mut plain = list.history[k0..k1].to_vec();
-            let mut expected = Vec::new();
-            let mut k = k0;
-            for i in rows.clone() {
+        for rolling in [true, false] {
+            let c = ContactParameters {
+                normal_stiffness: 2e5,
+                tangential_stiffness: 2e5 * 2.0 / 7.0,
+                normal_damping_ratio: 0.3,
+                tangential_damping_ratio: 0.2,
+                friction: 0.5,
+                wall_friction: 0.5,
+                rolling_friction: if rolling { 0.3 } else { 0.0 },
+                rolling_damping_ratio: 0.3,
+            };
+            let law = Law::new(&c, c.friction, 1e-4);
+            let mut list = PairList::default();
+            list.rebuild(&g.position, &g.radius, 0.2, periodic);
+            let of = |k: usize| (g.mass[k], g.radius[k], g.inertia[k]);
+            let mut constants = Vec::new();
+            for i in 0..g.len() {
                 for &j in &list.partner[list.start[i]..list.start[i + 1]] {
-                    let h = &mut plain[k - k0];
-                    expected.push(plain_pair(
-                        &law,
-                        constants[k],
-                        periodic,
-                        &g,
-                        (i, j as usize),
-                        h,
-                    ));
-                    k += 1;
+                    let j = j as usize;
+                    constants.push(Constants {
+                        sqrt_meff: contact_law::constants::sqrt_meff(g.mass[i], g.mass[j]),
+                        rolling: rolling
+                            .then(|| contact_law::constants::rolling_of_pair(&c, of(i), of(j)))
+                            .flatten(),
+                    });
                 }
             }
-            let mut hist = list.history[k0..k1].to_vec();
-            let mut got = vec![None; expected.len()];
-            let active = pair_loop::pair_rows(
-                &law,
-                periodic,
-                &kin,
-                &list.start,
-                &list.partner,
-                rows.clone(),
-                &constants[k0..],
-                &mut hist,
-                |l, _, _, o| {
-                    assert!(got[l].is_none(), "pair {l} handed on twice");
-                    got[l] = Some(*o);
-                },
-            );
-            let got: Vec<PairOut> = got.into_iter().map(|o| o.expect("every pair")).collect();
-            assert_eq!(active, expected.iter().filter(|o| o.active).count());
-            let (touching, open) = (
-                plain.iter().filter(|h| h.touching).count(),
-                expected.iter().filter(|o| !o.active).count(),
-            );
-            assert!(
-                touching > 0 && open > 0 && active > 100,
-                "{touching} {open} {active}"
-            );
-            for (a, b) in got.iter().zip(&expected) {
-                assert_eq!(bits(a), bits(b));
+            let mut kinds = [0usize; 4];
+            for h in list.history.iter_mut() {
+                let kind = (rng.uniform() * 4.0) as usize;
+                kinds[kind] += 1;
+                let a = vector3(rng.normal(), rng.normal(), rng.normal());
+                let scale = [0.0, 1e-3, 1e3, 1e5][kind];
+                h.shear = a * scale;
+                // Without rolling resistance no rolling spring is ever charged.
+                h.roll = vector3(rng.normal(), rng.normal(), rng.normal()) * scale * 1e-4;
+                if !rolling {
+                    h.roll = Vector3::zeros();
+                }
+                h.touching = kind != 0;
             }
-            for (a, b) in hist.iter().zip(&plain) {
-                assert_eq!(hbits(a), hbits(b));
+            assert!(kinds.iter().all(|&k| k > 20), "{kinds:?}");
+            let kin = Kinematics {
+                position: &g.position,
+                velocity: &g.velocity,
+                omega: &g.omega,
+                radius: &g.radius,
+            };
+            let bits = |o: &PairOut| {
+                let v = [o.force, o.torque_row, o.torque_partner];
+                (o.active, v.map(|x| x.map(|c| c.to_bits())))
+            };
+            let hbits = |h: &History| {
+                (
+                    h.touching,
+                    [h.shear, h.roll].map(|x| x.map(|c| c.to_bits())),
+                )
+            };
+            // The whole list, and a job's rows in the middle of it.
+            for rows in [0..g.len(), 57..203] {
+                let (k0, k1) = (list.start[rows.start], list.start[rows.end]);
+                let mut plain = list.history[k0..k1].to_vec();
+                let mut expected = Vec::new();
+                let mut k = k0;
+                for i in rows.clone() {
+                    for &j in &list.partner[list.start[i]..list.start[i + 1]] {
+                        let h = &mut plain[k - k0];
+                        expected.push(plain_pair(
+                            &law,
+                            constants[k],
+                            periodic,
+                            &g,
+                            (i, j as usize),
+                            h,
+                        ));
+                        k += 1;
+                    }
+                }
+                let mut hist = list.history[k0..k1].to_vec();
+                let mut got = vec![None; expected.len()];
+                let active = pair_loop::pair_rows(
+                    &law,
+                    rolling,
+                    periodic,
+                    &kin,
+                    &list.start,
+                    &list.partner,
+                    rows.clone(),
+                    &constants[k0..],
+                    &mut hist,
+                    |l, _, _, o| {
+                        assert!(got[l].is_none(), "pair {l} handed on twice");
+                        got[l] = Some(*o);
+                    },
+                );
+                let got: Vec<PairOut> = got.into_iter().map(|o| o.expect("every pair")).collect();
+                assert_eq!(active, expected.iter().filter(|o| o.active).count());
+                let (touching, open) = (
+                    plain.iter().filter(|h| h.touching).count(),
+                    expected.iter().filter(|o| !o.active).count(),
+                );
+                assert!(
+                    touching > 0 && open > 0 && active > 100,
+                    "{touching} {open} {active}"
+                );
+                for (a, b) in got.iter().zip(&expected) {
+                    assert_eq!(bits(a), bits(b));
+                }
+                for (a, b) in hist.iter().zip(&plain) {
+                    assert_eq!(hbits(a), hbits(b));
+                }
             }
         }
     }

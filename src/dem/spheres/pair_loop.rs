@@ -90,9 +90,40 @@ pub(super) struct Kinematics<'a> {
 /// constants are `hist` and `constants`), each pair's result handed to `sink(l, i, j, out)`, `l`
 /// counted from the first of these pairs: the pairs in contact in pair order, those apart (an
 /// empty result) as they are met; returns the pairs carrying force.
+///
+/// `rolling` false says that no pair has rolling resistance (the contact parameters' μ_r is 0), so
+/// that every rolling spring is zero and stays zero (it starts at zero, its turn keeps zero, and
+/// without resistance nothing charges it): the loop then skips the rolling spring's gather and
+/// turn, whose result would be that zero.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 pub(super) fn pair_rows(
+    law: &Law,
+    rolling: bool,
+    periodic: Option<PeriodicY>,
+    g: &Kinematics<'_>,
+    start: &[usize],
+    partner: &[u32],
+    rows: std::ops::Range<usize>,
+    constants: &[Constants],
+    hist: &mut [History],
+    sink: impl FnMut(usize, usize, usize, &PairOut),
+) -> usize {
+    if rolling {
+        pair_rows_with::<true>(
+            law, periodic, g, start, partner, rows, constants, hist, sink,
+        )
+    } else {
+        pair_rows_with::<false>(
+            law, periodic, g, start, partner, rows, constants, hist, sink,
+        )
+    }
+}
+
+/// [`pair_rows`], with the rolling spring's work (`ROLLING`) or without.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn pair_rows_with<const ROLLING: bool>(
     law: &Law,
     periodic: Option<PeriodicY>,
     g: &Kinematics<'_>,
@@ -143,15 +174,17 @@ pub(super) fn pair_rows(
             b.wi[c][m] = wi[c];
             b.wj[c][m] = wj[c];
             b.spring[0][c][m] = h.shear[c];
-            b.spring[1][c][m] = h.roll[c];
+            if ROLLING {
+                b.spring[1][c][m] = h.roll[c];
+            }
         }
         m += 1;
         if m == BLOCK {
-            active += b.laws(m, law, constants, hist, &mut sink);
+            active += b.laws::<ROLLING>(m, law, constants, hist, &mut sink);
             m = 0;
         }
     }
-    active + b.laws(m, law, constants, hist, &mut sink)
+    active + b.laws::<ROLLING>(m, law, constants, hist, &mut sink)
 }
 
 /// Pairs a block of [`pair_rows`] takes.
@@ -235,9 +268,9 @@ impl Block {
         }
     }
 
-    /// The lanes of the first `m` slots.
+    /// The lanes of the first `m` slots (the rolling spring's turn only with `ROLLING`).
     #[inline(always)]
-    fn lanes(&mut self, m: usize) {
+    fn lanes<const ROLLING: bool>(&mut self, m: usize) {
         for o in 0..m {
             let d = [self.d[0][o], self.d[1][o], self.d[2][o]];
             let dist = self.dist2[o].sqrt();
@@ -266,7 +299,7 @@ impl Block {
                 self.rolling_rate[c][o] = rate[c] - rn * n[c];
             }
         }
-        for s in 0..2 {
+        for s in 0..1 + ROLLING as usize {
             for o in 0..m {
                 let h = [0, 1, 2].map(|c| self.spring[s][c][o]);
                 let n = [self.n[0][o], self.n[1][o], self.n[2][o]];
@@ -287,7 +320,7 @@ impl Block {
     /// The first `m` slots' lanes, then their laws in pair order (constants and histories indexed
     /// by the pairs' indices), each result handed to `sink`; returns those carrying force.
     #[inline(always)]
-    fn laws(
+    fn laws<const ROLLING: bool>(
         &mut self,
         m: usize,
         law: &Law,
@@ -295,11 +328,11 @@ impl Block {
         hist: &mut [History],
         sink: &mut impl FnMut(usize, usize, usize, &PairOut),
     ) -> usize {
-        self.lanes(m);
+        self.lanes::<ROLLING>(m);
         let mut active = 0;
         for o in 0..m {
             let (l, i, j) = self.pair[o];
-            let out = self.law(o, law, constants[l], &mut hist[l]);
+            let out = self.law::<ROLLING>(o, law, constants[l], &mut hist[l]);
             active += out.active as usize;
             sink(l, i, j, &out);
         }
@@ -308,7 +341,13 @@ impl Block {
 
     /// Slot `o`'s law (constants `k`), updating its history `h`.
     #[inline(always)]
-    fn law(&self, o: usize, law: &Law, k: Constants, h: &mut History) -> PairOut {
+    fn law<const ROLLING: bool>(
+        &self,
+        o: usize,
+        law: &Law,
+        k: Constants,
+        h: &mut History,
+    ) -> PairOut {
         let vec = |l: &Lanes3| Vector3::new(l[0][o], l[1][o], l[2][o]);
         let n = vec(&self.n);
         let turn = |s: usize| Turn {
@@ -317,7 +356,12 @@ impl Block {
             x: self.turn[s][2][o],
         };
         let shear = turn(0).finish(h.shear, n, vec(&self.near[0]));
-        let roll = turn(1).finish(h.roll, n, vec(&self.near[1]));
+        // Without rolling resistance the spring is zero, and the turn of zero is that zero.
+        let roll = if ROLLING {
+            turn(1).finish(h.roll, n, vec(&self.near[1]))
+        } else {
+            h.roll
+        };
         let motion = ContactMotion {
             kin: ContactKinematics {
                 overlap: self.overlap[o],

@@ -48,8 +48,9 @@ pub struct NodeArgs {
     /// Memory limit (MiB) for the scenario's estimated size; default the memory available now.
     #[arg(long)]
     max_memory: Option<f64>,
-    /// DEM: threads of the grain solver (default: every core; loads of more than 2,048 grains use
-    /// them). The results are the same bits for any count. The fluid solver runs on one.
+    /// DEM and the 3D fluid: threads of the solver (default: every core; loads of more than 2,048
+    /// grains use them). The results are the same bits for any count. The 2D fluid solver runs on
+    /// one.
     #[arg(long)]
     threads: Option<usize>,
     #[command(flatten)]
@@ -230,6 +231,7 @@ pub fn node(kind: NodeKind) -> anyhow::Result<()> {
                     &s,
                     c,
                     a.model,
+                    dumpsim::threads::workers(a.threads)?,
                     &mut observe,
                     stop,
                     resume.as_ref(),

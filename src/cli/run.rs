@@ -61,8 +61,9 @@ pub struct RunArgs {
     /// scenario estimated above it is refused before anything starts.
     #[arg(long)]
     max_memory: Option<f64>,
-    /// Threads of the DEM (default: every core; used by loads of more than 2,048 grains — below
-    /// that, or with 1, the two nodes share one CPU). The results are the same bits for any count.
+    /// Threads of the DEM and the 3D fluid (default: every core; used by loads of more than 2,048
+    /// grains — below that, or with 1, the two nodes share one CPU). The results are the same bits
+    /// for any count.
     #[arg(long)]
     threads: Option<usize>,
     /// The fluid node: `mac` (the MAC solver) or `still` (quiescent water: the DEM-in-still-water

@@ -26,16 +26,19 @@ pub fn run_fluid_node(
     serve(&mut fluid, s, config, observe, stop, resume)
 }
 
-/// The 3D fluid node ([`FluidSide3`]): as [`run_fluid_node`] for a `dimensions = 3` scenario.
+/// The 3D fluid node ([`FluidSide3`]): as [`run_fluid_node`] for a `dimensions = 3` scenario, the
+/// solver's momentum stage and pressure solve on `workers` (the same bits for any count).
 pub fn run_fluid_node3(
     s: &Scenario,
     config: TransportConfig,
     model: crate::cosim::fluid_side::FluidModel,
+    workers: crate::work::SharedWorkers,
     observe: &mut dyn FnMut(&GrainStates, &FluidSide3),
     stop: &dyn Fn() -> bool,
     resume: Option<&Checkpoint>,
 ) -> Result<FluidNodeOutcome, NodeError> {
     let mut fluid = FluidSide3::with_model(s, model).map_err(CoupledError::from)?;
+    fluid.fluid.set_workers(workers);
     serve(&mut fluid, s, config, observe, stop, resume)
 }
 

@@ -354,7 +354,7 @@ fn fluid_command(
 }
 
 /// The CPU both nodes share, when they should. Threads pay only for loads of more than one chunk of
-/// grains (the fluid runs on one); otherwise the two nodes share one CPU, which keeps the caches
+/// grains (the 2D fluid runs on one); otherwise the two nodes share one CPU, which keeps the caches
 /// warm across the serial hand-overs.
 fn pinned_cpu(args: &RunArgs, scenario: &Scenario) -> Option<usize> {
     let threads = args.threads.unwrap_or_else(dumpsim::threads::available);

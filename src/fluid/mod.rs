@@ -129,6 +129,18 @@ pub enum Advection {
     Upwind,
 }
 
+impl Advection {
+    /// Van Leer's scheme when `van_leer`, else upwind (for the loops compiled once per scheme).
+    #[inline(always)]
+    pub(crate) const fn chosen(van_leer: bool) -> Self {
+        if van_leer {
+            Advection::VanLeer
+        } else {
+            Advection::Upwind
+        }
+    }
+}
+
 /// Physical and numerical parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FluidParameters {
@@ -232,11 +244,7 @@ fn momentum_row<const VAN_LEER: bool, const ALONG_X: bool>(
     out: &mut [Real],
 ) {
     let n = out.len();
-    let scheme = if VAN_LEER {
-        Advection::VanLeer
-    } else {
-        Advection::Upwind
-    };
+    let scheme = Advection::chosen(VAN_LEER);
     let (w2, w1, c0, e1, e2) = (
         &st.west2[..n],
         &st.west[..n],

@@ -53,11 +53,7 @@ fn row_update<const C: usize, const VAN_LEER: bool>(
     out: &mut [Real],
 ) {
     let n = out.len();
-    let scheme = if VAN_LEER {
-        Advection::VanLeer
-    } else {
-        Advection::Upwind
-    };
+    let scheme = Advection::chosen(VAN_LEER);
     let centre = &r.centre[..n];
     let own = r.own.map(|s| s.map(|s| &s[..n]));
     let across = r.across.map(|s| s.map(|s| &s[..n]));

@@ -16,10 +16,14 @@
 //! 2. momentum: u* = uⁿ + Δt (−A(uⁿ) + ν L(uⁿ) + f), A in flux form with van Leer's TVD face values
 //!    (the 2D [`face_value`]) along all three axes — along its own axis a component advects itself
 //!    with the average of its two neighbours, across it with the other component averaged over the
-//!    two faces of the edge — L the seven-point Laplacian, f buoyancy and applied accelerations;
+//!    two faces of the edge — L the seven-point Laplacian, f buoyancy and applied accelerations
+//!    (row by row, in `momentum.rs`);
 //! 3. density advected with the same TVD fluxes (scalar mode only);
 //! 4. projection: T ψ = −∇·u*/Δt by the direct solve of [`direct`], uⁿ⁺¹ = u* − Δt ∇ψ, so that the
 //!    discrete divergence vanishes to round-off; p = ρw ψ.
+//!
+//! Stages 2 and 4 run as jobs of whole z planes or lines on the fluid's workers
+//! ([`Fluid3::set_workers`]), cut by the grid alone, so the bits do not depend on the thread count.
 //!
 //! Δt ≤ CFL · min(Δx/|u|, Δy/|v|, Δz/|w|) and ≤ 0.5/(2ν(1/Δx² + 1/Δy² + 1/Δz²)) ([`VISCOUS_SAFETY`];
 //! 0.8 in 2D).

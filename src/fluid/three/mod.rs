@@ -403,8 +403,11 @@ impl Fluid3 {
         let report = self.project(dt);
         self.step += 1;
         self.time += dt;
+        let first_bad = crate::work::map(self.workers.as_ref(), 3, |c| {
+            self.vel[c].data.iter().position(|v| !v.is_finite())
+        });
         for (c, f) in self.vel.iter().enumerate() {
-            if let Some(m) = f.data.iter().position(|v| !v.is_finite()) {
+            if let Some(m) = first_bad[c] {
                 let (sy, sz) = (f.stride(1), f.stride(2));
                 return Err(FluidError::NonFinite {
                     step: self.step,
@@ -420,11 +423,20 @@ impl Fluid3 {
     /// Fills the ghost layers of every field from the boundary conditions.
     pub fn fill_ghosts(&mut self) {
         let periodic = self.grid.periodic_y;
-        let walls = self.walls;
-        for c in 0..3 {
-            fill_field(&mut self.vel[c], Some(c), &walls, periodic);
-        }
-        fill_field(&mut self.rho, None, &walls, periodic);
+        let walls = &self.walls;
+        // One job a field: each field's ghosts depend on that field alone.
+        let [u, v, w] = &mut self.vel;
+        let fields: [(&mut Field3, Option<usize>); 4] = [
+            (u, Some(0)),
+            (v, Some(1)),
+            (w, Some(2)),
+            (&mut self.rho, None),
+        ];
+        let jobs: Vec<Job<'_>> = fields
+            .into_iter()
+            .map(|(f, c)| -> Job<'_> { Box::new(move || fill_field(f, c, walls, periodic)) })
+            .collect();
+        self.workers.run(jobs);
     }
 
     /// Advects the density as a scalar with the TVD fluxes of the current velocity.

@@ -93,6 +93,31 @@ pub fn chunk_bounds(n: usize, chunk: usize) -> Vec<usize> {
     b
 }
 
+/// Runs `f(first, part)` on `workers` for consecutive parts of `data`, each of `per_job` whole
+/// blocks of `block` items (the last part may hold fewer), `first` being the index of the part's
+/// first block: the cut depends on the sizes alone, never on the workers.
+pub fn for_blocks<T: Send>(
+    workers: &dyn Workers,
+    data: &mut [T],
+    block: usize,
+    per_job: usize,
+    f: impl Fn(usize, &mut [T]) + Sync,
+) {
+    let block = block.max(1);
+    let bounds = chunk_bounds(data.len() / block, per_job);
+    let cuts: Vec<usize> = bounds.iter().map(|b| b * block).collect();
+    let f = &f;
+    let jobs: Vec<Job<'_>> = split_at_bounds(data, &cuts)
+        .into_iter()
+        .zip(bounds.windows(2))
+        .map(|(part, w)| -> Job<'_> {
+            let first = w[0];
+            Box::new(move || f(first, part))
+        })
+        .collect();
+    workers.run(jobs);
+}
+
 /// Runs `f(job index)` for `jobs` jobs, each returning a value, and returns the values in job order.
 /// With one job or one worker everything runs on the calling thread.
 pub fn map<'a, R: Send + 'a>(
@@ -129,6 +154,18 @@ mod tests {
         let parts = split_at_bounds(&mut v, &[0, 4, 8, 10]);
         assert_eq!(parts.iter().map(|p| p.len()).collect::<Vec<_>>(), [4, 4, 2]);
         assert_eq!(parts[2], &[8, 9]);
+    }
+
+    #[test]
+    fn blocks_reach_their_jobs_whole_with_their_first_index() {
+        let mut v = vec![0usize; 10];
+        for_blocks(&Serial, &mut v, 2, 2, |first, part| {
+            assert!(part.len() == 4 || (first == 4 && part.len() == 2));
+            part.iter_mut()
+                .enumerate()
+                .for_each(|(k, x)| *x = first * 2 + k);
+        });
+        assert_eq!(v, (0..10).collect::<Vec<_>>());
     }
 
     #[test]

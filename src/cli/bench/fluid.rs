@@ -250,7 +250,7 @@ pub(super) fn bench_fluid3(cells: usize, steps: u64, threads: usize) -> anyhow::
     let (mut worst_div, mut worst_res): (f64, f64) = (0.0, 0.0);
     let t = Instant::now();
     for _ in 0..steps {
-        let r = f.step(dt)?;
+        let r = f.step_checked(dt)?;
         worst_div = worst_div.max(r.divergence);
         worst_res = worst_res.max(r.residual);
     }

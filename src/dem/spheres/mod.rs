@@ -561,7 +561,6 @@ impl SphereWorld {
             radius: &g.radius,
         };
         let periodic = self.params.periodic_y;
-        let rolling = self.params.contact.rolling_friction > 0.0;
         let constants = &self.pair_constants;
         let p = &mut self.pairs;
         let rows = work::chunk_bounds(g.len(), chunk(g.len()));
@@ -584,7 +583,6 @@ impl SphereWorld {
                         let k0 = start[r0];
                         *count = pair_loop::pair_rows(
                             law,
-                            rolling,
                             periodic,
                             kin,
                             start,
@@ -622,7 +620,6 @@ impl SphereWorld {
         torque.iter_mut().for_each(|t| *t = Vector3::zeros());
         pair_loop::pair_rows(
             law,
-            self.params.contact.rolling_friction > 0.0,
             self.params.periodic_y,
             &kin,
             &p.start,
@@ -1227,7 +1224,6 @@ mod tests {
                 let mut got = vec![None; expected.len()];
                 let active = pair_loop::pair_rows(
                     &law,
-                    rolling,
                     periodic,
                     &kin,
                     &list.start,

@@ -91,15 +91,13 @@ pub(super) struct Kinematics<'a> {
 /// counted from the first of these pairs: the pairs in contact in pair order, those apart (an
 /// empty result) as they are met; returns the pairs carrying force.
 ///
-/// `rolling` false says that no pair has rolling resistance (the contact parameters' μ_r is 0), so
-/// that every rolling spring is zero and stays zero (it starts at zero, its turn keeps zero, and
-/// without resistance nothing charges it): the loop then skips the rolling spring's gather and
-/// turn, whose result would be that zero.
+/// Without rolling resistance (the law's `rolling` false: μ_r = 0) every rolling spring is zero and
+/// stays zero (it starts at zero, its turn keeps zero, and nothing charges it): the loop then skips
+/// the rolling spring's gather and turn, whose result would be that zero.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 pub(super) fn pair_rows(
     law: &Law,
-    rolling: bool,
     periodic: Option<PeriodicY>,
     g: &Kinematics<'_>,
     start: &[usize],
@@ -109,7 +107,7 @@ pub(super) fn pair_rows(
     hist: &mut [History],
     sink: impl FnMut(usize, usize, usize, &PairOut),
 ) -> usize {
-    if rolling {
+    if law.rolling {
         pair_rows_with::<true>(
             law, periodic, g, start, partner, rows, constants, hist, sink,
         )

@@ -21,7 +21,7 @@
 //! They run as register-blocked matrix products, each value summed in the plain loop's order.
 
 use crate::math::Real;
-use crate::work::{chunk_bounds, split_at_bounds, Job, Workers};
+use crate::work::{for_blocks, split_at_bounds, Job, Workers};
 
 /// An orthonormal eigenbasis of the 1D negative second difference along one axis.
 #[derive(Debug, Clone)]
@@ -169,25 +169,14 @@ impl DirectSolver3 {
         product(workers, &self.bz, false, r, &mut self.scratch, nx * ny, 1);
         product(workers, &self.by, false, &self.scratch, x, nx, nz);
         let off = -1.0 / (self.dx * self.dx);
-        let per_job = (LINES_A_JOB / ny).max(1);
-        let bounds = chunk_bounds(nz, per_job);
-        let cuts: Vec<usize> = bounds.iter().map(|b| b * ny * nx).collect();
         let pivots = &self.inverse_pivots;
-        let jobs: Vec<Job<'_>> = split_at_bounds(x, &cuts)
-            .into_iter()
-            .zip(bounds.windows(2))
-            .map(|(part, w)| -> Job<'_> {
-                let q0 = w[0];
-                Box::new(move || {
-                    for (l, y) in part.chunks_exact_mut(nx).enumerate() {
-                        let line = q0 * ny + l;
-                        let piv = &pivots[line * nx..(line + 1) * nx];
-                        eliminate(y, piv, off, (line == 0) as usize);
-                    }
-                })
-            })
-            .collect();
-        workers.run(jobs);
+        for_blocks(workers, x, nx, LINES_A_JOB, |first, part| {
+            for (l, y) in part.chunks_exact_mut(nx).enumerate() {
+                let line = first + l;
+                let piv = &pivots[line * nx..(line + 1) * nx];
+                eliminate(y, piv, off, (line == 0) as usize);
+            }
+        });
         // Inverse: along y into scratch, then along z back into x.
         product(workers, &self.by, true, x, &mut self.scratch, nx, nz);
         product(workers, &self.bz, true, &self.scratch, x, nx * ny, 1);
@@ -198,7 +187,7 @@ impl DirectSolver3 {
     }
 }
 
-/// Mode lines a job of the elimination takes at least.
+/// Mode lines a job of the elimination takes.
 const LINES_A_JOB: usize = 256;
 
 /// Thomas's elimination of one line `(T_x + shift) y = b` in place (`b` in `y`), with the pivots'

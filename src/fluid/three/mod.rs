@@ -389,7 +389,19 @@ impl Fluid3 {
     }
 
     /// One step of Δt = `dt`.
-    pub fn step(&mut self, dt: Real) -> Result<Step3Report, FluidError> {
+    pub fn step(&mut self, dt: Real) -> Result<(), FluidError> {
+        self.advance(dt, false).map(|_| ())
+    }
+
+    /// [`Fluid3::step`], then the projection's check: the divergence left and the relative
+    /// residual of the pressure solve (one more divergence of the field; the benches and tests
+    /// ask for it, the dump does not).
+    pub fn step_checked(&mut self, dt: Real) -> Result<Step3Report, FluidError> {
+        self.advance(dt, true)
+            .map(|r| r.expect("a checked step reports"))
+    }
+
+    fn advance(&mut self, dt: Real, check: bool) -> Result<Option<Step3Report>, FluidError> {
         self.fill_ghosts();
         let mut star = std::mem::take(&mut self.star);
         for (c, out) in star.iter_mut().enumerate() {
@@ -400,7 +412,8 @@ impl Fluid3 {
         }
         std::mem::swap(&mut self.vel, &mut star);
         self.star = star;
-        let report = self.project(dt);
+        let rhs = self.apply_projection(dt);
+        let report = check.then(|| self.projection_report(rhs, dt));
         self.step += 1;
         self.time += dt;
         let first_bad = crate::work::map(self.workers.as_ref(), 3, |c| {
@@ -484,7 +497,7 @@ impl Fluid3 {
     /// `(u_{i+1} − u_i)/Δx + (v_{j+1} − v_j)/Δy + (w_{k+1} − w_k)/Δz`, summed in that order from 0,
     /// v_{n_y} read as v_0 when y is periodic.
     fn divergence_into(&self, out: &mut [Real]) {
-        let [nx, ny, nz] = self.grid.cells;
+        let [nx, ny, _] = self.grid.cells;
         let h = self.grid.size;
         let [u, v, w] = &self.vel;
         let periodic = self.grid.periodic_y;
@@ -493,42 +506,38 @@ impl Fluid3 {
             &f.data[m..m + n]
         }
         let plane = nx * ny;
-        let bounds = crate::work::chunk_bounds(nz, (JOB_NODES / plane.max(1)).max(1));
-        let cuts: Vec<usize> = bounds.iter().map(|b| b * plane).collect();
-        let jobs: Vec<Job<'_>> = crate::work::split_at_bounds(out, &cuts)
-            .into_iter()
-            .zip(bounds.windows(2))
-            .map(|(part, b)| -> Job<'_> {
-                let k0 = b[0];
-                Box::new(move || {
-                    for (r, o) in part.chunks_exact_mut(nx).enumerate() {
-                        let (j, k) = (r % ny, k0 + r / ny);
-                        let ur = line(u, j, k, nx + 1);
-                        let jn = if periodic && j + 1 == ny { 0 } else { j + 1 };
-                        let (vs, vn) = (line(v, j, k, nx), line(v, jn, k, nx));
-                        let (wb, wt) = (line(w, j, k, nx), line(w, j, k + 1, nx));
-                        for i in 0..nx {
-                            let mut d = 0.0;
-                            d += (ur[i + 1] - ur[i]) / h[0];
-                            d += (vn[i] - vs[i]) / h[1];
-                            d += (wt[i] - wb[i]) / h[2];
-                            o[i] = d;
-                        }
-                    }
-                })
-            })
-            .collect();
-        self.workers.run(jobs);
+        let per_job = (JOB_NODES / plane.max(1)).max(1);
+        crate::work::for_blocks(self.workers.as_ref(), out, plane, per_job, |k0, part| {
+            for (r, o) in part.chunks_exact_mut(nx).enumerate() {
+                let (j, k) = (r % ny, k0 + r / ny);
+                let ur = line(u, j, k, nx + 1);
+                let jn = if periodic && j + 1 == ny { 0 } else { j + 1 };
+                let (vs, vn) = (line(v, j, k, nx), line(v, jn, k, nx));
+                let (wb, wt) = (line(w, j, k, nx), line(w, j, k + 1, nx));
+                for i in 0..nx {
+                    let mut d = 0.0;
+                    d += (ur[i + 1] - ur[i]) / h[0];
+                    d += (vn[i] - vs[i]) / h[1];
+                    d += (wt[i] - wb[i]) / h[2];
+                    o[i] = d;
+                }
+            }
+        });
     }
 
-    /// Projects the velocity onto the divergence-free fields.
+    /// Projects the velocity onto the divergence-free fields and reports the divergence left.
     pub fn project(&mut self, dt: Real) -> Step3Report {
+        let rhs = self.apply_projection(dt);
+        self.projection_report(rhs, dt)
+    }
+
+    /// The projection; returns its right-hand side −∇·u*/Δt.
+    fn apply_projection(&mut self, dt: Real) -> Vec<Real> {
         let [nx, ny, nz] = self.grid.cells;
         let h = self.grid.size;
         let mut rhs = vec![0.0; nx * ny * nz];
         self.divergence_into(&mut rhs);
         rhs.iter_mut().for_each(|d| *d = -*d / dt);
-        let norm = rhs.iter().map(|v| v * v).sum::<Real>().sqrt();
         let mut psi = std::mem::take(&mut self.psi);
         self.solver.solve(&rhs, &mut psi, self.workers.as_ref());
         let psi_line = |j: usize, k: usize| &psi[(k * ny + j) * nx..][..nx];
@@ -565,6 +574,13 @@ impl Fluid3 {
         }
         self.workers.run(jobs);
         self.psi = psi;
+        rhs
+    }
+
+    /// The largest |∇·u| after a projection of right-hand side `rhs`, and the solve's relative
+    /// residual |∇·u/Δt| / |rhs|.
+    fn projection_report(&self, rhs: Vec<Real>, dt: Real) -> Step3Report {
+        let norm = rhs.iter().map(|v| v * v).sum::<Real>().sqrt();
         let mut div = rhs;
         self.divergence_into(&mut div);
         let residual = if norm > 0.0 {
